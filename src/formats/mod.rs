@@ -1,0 +1,1 @@
+//! Readers for the vibration files plant engineers bring, and the dataset manifest.

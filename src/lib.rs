@@ -1,0 +1,25 @@
+//! # spall: rolling-element bearing diagnosis from vibration
+//!
+//! Architecture, one way down (a module only uses the ones listed under it):
+//!
+//! ```text
+//!   main.rs ── cli ─────────────┐
+//!                               ▼
+//!   formats   dsp   features   (pure, synchronous numerics; no tokio/axum)
+//!       │      │       │
+//!       └──────┴───────┴──► domain, bearing (newtypes parsed at the boundary)
+//! ```
+//!
+//! - [`domain`]: `SampleRate`, `ShaftSpeed`, `FaultLabel`, the values every module shares.
+//! - [`bearing`]: `BearingGeometry`, presets, characteristic frequencies (FTF, BPFO, BPFI, BSF, 2 x BSF).
+//! - [`dsp`]: FFT plan cache, analytic signal, envelope spectrum in shaft orders, band selection.
+//! - [`features`]: the order-band max encoder of thesis eq. 60-64.
+//! - [`formats`]: `.mat` (level 5), Paderborn and CWRU layouts, WAV, CSV, `.npy`, the dataset manifest.
+//! - [`cli`]: the `spall` command line, a thin layer over the modules above.
+
+pub mod bearing;
+pub mod cli;
+pub mod domain;
+pub mod dsp;
+pub mod features;
+pub mod formats;
