@@ -382,9 +382,9 @@ impl<'b> Reader<'b> {
         let data = &self.buf[start..start + count];
         let mut end = start + count;
         if mi_type != MI_COMPRESSED {
-            // The last element of a file or a compressed stream is sometimes left unpadded.
-            end = end.div_ceil(8) * 8;
-            end = end.min(self.buf.len());
+            // Padding rounds the data length up to 8 bytes; positions need not be aligned, since a compressed
+            // element before this one is not padded. The last element of a buffer is sometimes left unpadded.
+            end = (start + count.div_ceil(8) * 8).min(self.buf.len());
         }
         self.pos = end;
         Ok(Element { mi_type, data, offset })
