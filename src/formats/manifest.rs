@@ -293,7 +293,7 @@ impl Manifest {
                 entry.file.clone(),
                 entry.label.as_str().to_string(),
                 entry.group.clone(),
-                entry.shaft_speed.map_or(String::new(), |s| s.rpm().to_string()),
+                entry.shaft_speed.map_or(String::new(), |s| rpm_text(s.rpm())),
                 entry.sample_rate.map_or(String::new(), |r| r.hz().to_string()),
                 entry.channel.clone().unwrap_or_default(),
             ];
@@ -313,6 +313,11 @@ impl Manifest {
         std::fs::write(&self.path, text)
             .map_err(|source| ManifestError::Write { manifest: self.path.display().to_string(), source })
     }
+}
+
+/// Speed is stored in rev/s, so 1797 rpm comes back as 1797.0000000000002; nine decimals of rpm undo that.
+fn rpm_text(rpm: f64) -> String {
+    ((rpm * 1e9).round() / 1e9).to_string()
 }
 
 fn relative_difference(a: f64, b: f64) -> f64 {
@@ -362,7 +367,7 @@ mod tests {
     #[test]
     fn writer_output_parses_back_to_the_same_manifest() {
         let mut a = ManifestEntry::new("sim/or_0001.npy", FaultLabel::OuterRace, "sim-or");
-        a.shaft_speed = Some(ShaftSpeed::from_rpm(1500.0).unwrap());
+        a.shaft_speed = Some(ShaftSpeed::from_rpm(1797.0).unwrap());
         a.sample_rate = Some(SampleRate::new(64_000.0).unwrap());
         a.metadata = vec![("spall_span_deg".into(), "1.5".into()), ("depth_m".into(), "2.4e-5".into())];
         let mut b = ManifestEntry::new("sim/h, \"quoted\".wav", FaultLabel::Healthy, "real-h");
@@ -375,6 +380,7 @@ mod tests {
             entries: vec![a, b],
         };
         let text = m.to_csv().unwrap();
+        assert!(text.contains(",1797,64000,"), "{text}");
         let mut back = parse(&text).unwrap();
         for (i, entry) in back.entries.iter_mut().enumerate() {
             assert_eq!(entry.line, i as u64 + 2);
