@@ -198,6 +198,11 @@ fn declared_sizes_beyond_the_data_are_refused_before_allocating() {
     let cell = mat.matrix(CLASS_CELL, 0, &[1 << 15, 1 << 16], "c", &[]);
     let err = read("c.mat", &mat.file(MATLAB_HEADER, &[cell]), "c{1}").unwrap_err();
     assert!(matches!(err, FormatError::Truncated { .. }), "{err}");
+    // A struct of no fields takes no bytes per element, so 2^32 elements fit in a few bytes.
+    let names = [mat.element(MI_INT32, &mat.u32(8)), mat.element(MI_INT8, &[])].concat();
+    let empty_struct = mat.matrix(CLASS_STRUCT, 0, &[65_536, 65_536], "e", &names);
+    let err = read("e.mat", &mat.file(MATLAB_HEADER, &[empty_struct]), "e").unwrap_err();
+    assert!(matches!(&err, FormatError::LimitExceeded { what, .. } if what.contains("arrays")), "{err}");
     // A numeric array whose dimensions do not match its data.
     let lying = mat.matrix(CLASS_DOUBLE, 0, &[100, 1], "x", &mat.element(MI_DOUBLE, &[0; 16]));
     let err = read("x.mat", &mat.file(MATLAB_HEADER, &[lying]), "x").unwrap_err();

@@ -320,7 +320,13 @@ impl Ctx<'_> {
     }
 
     fn count_node(&mut self) -> Result<(), FormatError> {
-        self.nodes += 1;
+        self.count_nodes(1)
+    }
+
+    /// Count `n` more arrays (cell or struct elements) before allocating room for them: a struct with no fields
+    /// takes no bytes per element, so only this bounds its element count.
+    fn count_nodes(&mut self, n: usize) -> Result<(), FormatError> {
+        self.nodes = self.nodes.saturating_add(n);
         if self.nodes > self.limits.max_nodes {
             return Err(self.limit("number of arrays", self.nodes as u64, self.limits.max_nodes as u64));
         }
@@ -508,6 +514,7 @@ fn parse_matrix(
                     sub.remaining(),
                 ));
             }
+            ctx.count_nodes(numel)?;
             let mut elements = Vec::with_capacity(numel);
             for _ in 0..numel {
                 let mut fields = Vec::with_capacity(field_names.len());
