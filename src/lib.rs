@@ -15,11 +15,15 @@
 //! - [`dsp`]: FFT plan cache, analytic signal, envelope spectrum in shaft orders, band selection.
 //! - [`features`]: the order-band max encoder of thesis eq. 60-64.
 //! - [`formats`]: `.mat` (level 5), Paderborn and CWRU layouts, WAV, CSV, `.npy`, the dataset manifest.
+//! - [`classifier`]: standard scaler, SVM (libsvm-rs) with calibrated probabilities, the fitted `Pipeline`.
+//! - [`model_file`]: the `.spall` model file (magic, version, JSON metadata, postcard payload, CRC-32).
 //! - [`cli`]: the `spall` command line, a thin layer over the modules above.
 
 pub mod bearing;
+pub mod classifier;
 pub mod cli;
 pub mod domain;
 pub mod dsp;
 pub mod features;
 pub mod formats;
+pub mod model_file;

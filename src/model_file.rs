@@ -1,0 +1,506 @@
+//! The `.spall` model file: a fitted [`Pipeline`] with the metadata that says what it is for and how it was made.
+//!
+//! Layout (all integers little-endian):
+//!
+//! ```text
+//!   offset  size  field
+//!   0       8     magic "SPALLMDL"
+//!   8       4     format version (u32), currently 1
+//!   12      8     metadata length m (u64)
+//!   20      m     metadata, UTF-8 JSON (human-readable: `spall model inspect` prints it)
+//!   20+m    8     payload length p (u64)
+//!   28+m    p     payload: the pipeline (encoder, scaler, SVM) in postcard
+//!   28+m+p  4     CRC-32 (IEEE) of every byte before it
+//! ```
+//!
+//! Loading checks, in this order, magic, version (a newer format is refused by name), lengths against the file
+//! size, the checksum, the metadata, the payload and that the two agree (classes, encoder and SVM parameters,
+//! feature counts). Every failure is a [`ModelFileError`]; nothing in a file can make loading panic or allocate
+//! more than the file's own size. The checksum guards against damage, not tampering.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+use crate::bearing::BearingGeometry;
+use crate::classifier::{Pipeline, SvmParams};
+use crate::domain::FaultLabel;
+use crate::features::EncoderParams;
+
+pub const MAGIC: [u8; 8] = *b"SPALLMDL";
+pub const FORMAT_VERSION: u32 = 1;
+/// Largest model file read: real models are a few MB (support vectors of a few thousand windows).
+pub const MAX_FILE_BYTES: u64 = 512 * 1024 * 1024;
+const HEADER_BYTES: usize = 8 + 4 + 8;
+
+/// Errors from writing or reading a model file.
+#[derive(Debug, thiserror::Error)]
+pub enum ModelFileError {
+    #[error("model file {path}: {source}")]
+    Io { path: PathBuf, source: std::io::Error },
+    #[error("model file is {len} bytes, more than the {max} a model can be")]
+    TooLarge { len: u64, max: u64 },
+    #[error("not a spall model file: it starts with {found:02x?}, expected the magic bytes \"SPALLMDL\"")]
+    Foreign { found: Vec<u8> },
+    #[error("model file is truncated: the {what} needs {needed} bytes but only {available} remain")]
+    Truncated { what: &'static str, needed: u64, available: u64 },
+    #[error(
+        "model file has format version {found}, newer than the {supported} this spall {spall_version} reads; \
+         upgrade spall"
+    )]
+    NewerFormat { found: u32, supported: u32, spall_version: &'static str },
+    #[error("model file has format version {found}, which no spall ever wrote")]
+    UnknownVersion { found: u32 },
+    #[error("model file has {extra} unexpected bytes after its checksum")]
+    TrailingBytes { extra: u64 },
+    #[error("model file is corrupted: checksum {stored:08x} stored, {computed:08x} computed")]
+    Checksum { stored: u32, computed: u32 },
+    #[error("model file metadata is invalid: {reason}")]
+    Metadata { reason: String },
+    #[error("model file payload is invalid: {reason}")]
+    Payload { reason: String },
+    #[error("model file metadata says {field} is {metadata} but the fitted model has {payload}")]
+    Inconsistent { field: &'static str, metadata: String, payload: String },
+}
+
+/// The scores of the model's parameters on leave-one-group-out cross-validation of its training data.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CrossValidationScores {
+    /// Mean over folds of the fraction of validation windows misclassified.
+    pub mean_error: f64,
+    /// Mean over folds of the validation windows' mean log-loss (natural log).
+    pub mean_log_loss: f64,
+    /// What the search minimised: `mean_error + tie_break_weight * mean_log_loss`.
+    pub objective: f64,
+    /// Error of each held-out group.
+    pub fold_errors: BTreeMap<String, f64>,
+}
+
+/// What the model was trained on.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TrainingSummary {
+    /// Hash of the training manifests (as given by the caller; hex).
+    pub manifest_hash: String,
+    /// Training windows per label.
+    pub windows_per_label: BTreeMap<FaultLabel, usize>,
+    /// Training windows per group (the physical bearing).
+    pub windows_per_group: BTreeMap<String, usize>,
+    /// Length of one window, seconds.
+    pub window_s: f64,
+    /// Lowest and highest shaft speed among the training records, rpm.
+    pub shaft_speed_rpm_range: [f64; 2],
+    /// Lowest and highest sample rate among the training records, Hz.
+    pub sample_rate_hz_range: [f64; 2],
+}
+
+/// Everything about a model except the fitted numbers, stored as JSON.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ModelMetadata {
+    pub spall_version: String,
+    /// RFC 3339 timestamp, e.g. `2026-12-13T09:30:00Z`.
+    pub created_at: String,
+    pub classes: Vec<FaultLabel>,
+    pub encoder: EncoderParams,
+    pub svm: SvmParams,
+    /// The bearing the model is for.
+    pub bearing: BearingGeometry,
+    /// The machine or rig the model is for, free text.
+    pub rig: String,
+    pub training: TrainingSummary,
+    pub cross_validation: CrossValidationScores,
+}
+
+impl ModelMetadata {
+    /// Metadata for a fitted pipeline; classes and parameters are taken from it so they cannot disagree.
+    pub fn new(
+        pipeline: &Pipeline,
+        bearing: BearingGeometry,
+        rig: impl Into<String>,
+        training: TrainingSummary,
+        cross_validation: CrossValidationScores,
+        created_at: impl Into<String>,
+    ) -> Self {
+        Self {
+            spall_version: env!("CARGO_PKG_VERSION").to_string(),
+            created_at: created_at.into(),
+            classes: pipeline.classes().to_vec(),
+            encoder: pipeline.encoder().params(),
+            svm: pipeline.svm().spec().params(),
+            bearing,
+            rig: rig.into(),
+            training,
+            cross_validation,
+        }
+    }
+
+    fn validate(&self) -> Result<(), ModelFileError> {
+        let bad = |reason: String| Err(ModelFileError::Metadata { reason });
+        if !is_rfc3339(&self.created_at) {
+            return bad(format!("created_at '{}' is not an RFC 3339 timestamp", self.created_at));
+        }
+        let t = &self.training;
+        if !(t.window_s.is_finite() && t.window_s > 0.0) {
+            return bad(format!("training.window_s is {}, expected a positive number of seconds", t.window_s));
+        }
+        for (name, [lo, hi]) in
+            [("shaft_speed_rpm_range", t.shaft_speed_rpm_range), ("sample_rate_hz_range", t.sample_rate_hz_range)]
+        {
+            if !(lo.is_finite() && hi.is_finite() && lo > 0.0 && lo <= hi) {
+                return bad(format!("training.{name} is [{lo}, {hi}], expected 0 < low <= high"));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// `YYYY-MM-DDTHH:MM:SS[.frac](Z|+HH:MM|-HH:MM)`, with fields in range.
+fn is_rfc3339(text: &str) -> bool {
+    let b = text.as_bytes();
+    let digits = |range: std::ops::Range<usize>| b.get(range.clone()).is_some_and(|s| s.iter().all(u8::is_ascii_digit));
+    let number = |range: std::ops::Range<usize>| text[range].parse::<u32>().unwrap_or(u32::MAX);
+    if b.len() < 20
+        || !(digits(0..4) && digits(5..7) && digits(8..10) && digits(11..13) && digits(14..16))
+        || !digits(17..19)
+        || b[4] != b'-'
+        || b[7] != b'-'
+        || !matches!(b[10], b'T' | b't')
+        || b[13] != b':'
+        || b[16] != b':'
+    {
+        return false;
+    }
+    if !((1..=12).contains(&number(5..7)) && (1..=31).contains(&number(8..10)))
+        || number(11..13) > 23
+        || number(14..16) > 59
+        || number(17..19) > 60
+    {
+        return false;
+    }
+    let mut rest = &text[19..];
+    if let Some(frac) = rest.strip_prefix('.') {
+        let n = frac.bytes().take_while(u8::is_ascii_digit).count();
+        if n == 0 {
+            return false;
+        }
+        rest = &frac[n..];
+    }
+    match rest.as_bytes() {
+        [b'Z' | b'z'] => true,
+        [b'+' | b'-', h1, h2, b':', m1, m2] => [h1, h2, m1, m2].iter().all(|c| c.is_ascii_digit()),
+        _ => false,
+    }
+}
+
+/// A model read back from a file: its metadata and the fitted pipeline, checked to agree.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ModelFile {
+    pub metadata: ModelMetadata,
+    pub pipeline: Pipeline,
+}
+
+/// Serialise a model to the bytes of a `.spall` file.
+pub fn to_bytes(metadata: &ModelMetadata, pipeline: &Pipeline) -> Result<Vec<u8>, ModelFileError> {
+    check_agreement(metadata, pipeline)?;
+    metadata.validate()?;
+    let json = serde_json::to_vec_pretty(metadata).map_err(|e| ModelFileError::Metadata { reason: e.to_string() })?;
+    let payload = postcard::to_allocvec(pipeline).map_err(|e| ModelFileError::Payload { reason: e.to_string() })?;
+    let mut out = Vec::with_capacity(HEADER_BYTES + json.len() + 8 + payload.len() + 4);
+    out.extend_from_slice(&MAGIC);
+    out.extend_from_slice(&FORMAT_VERSION.to_le_bytes());
+    out.extend_from_slice(&(json.len() as u64).to_le_bytes());
+    out.extend_from_slice(&json);
+    out.extend_from_slice(&(payload.len() as u64).to_le_bytes());
+    out.extend_from_slice(&payload);
+    let crc = crc32fast::hash(&out);
+    out.extend_from_slice(&crc.to_le_bytes());
+    Ok(out)
+}
+
+/// Write a model file (through a temporary file renamed into place, so a crash never leaves half a model).
+pub fn save(path: &Path, metadata: &ModelMetadata, pipeline: &Pipeline) -> Result<(), ModelFileError> {
+    let bytes = to_bytes(metadata, pipeline)?;
+    let io = |source| ModelFileError::Io { path: path.to_path_buf(), source };
+    let mut tmp = path.as_os_str().to_owned();
+    tmp.push(".partial");
+    let tmp = PathBuf::from(tmp);
+    std::fs::write(&tmp, &bytes).map_err(io)?;
+    std::fs::rename(&tmp, path).map_err(io)
+}
+
+/// Read and check a model file.
+pub fn load(path: &Path) -> Result<ModelFile, ModelFileError> {
+    let io = |source| ModelFileError::Io { path: path.to_path_buf(), source };
+    let len = std::fs::metadata(path).map_err(io)?.len();
+    if len > MAX_FILE_BYTES {
+        return Err(ModelFileError::TooLarge { len, max: MAX_FILE_BYTES });
+    }
+    from_bytes(&std::fs::read(path).map_err(io)?)
+}
+
+/// Cursor over the file's bytes that reports a short read as `Truncated`.
+struct Reader<'a> {
+    bytes: &'a [u8],
+    pos: usize,
+}
+
+impl<'a> Reader<'a> {
+    fn take(&mut self, n: u64, what: &'static str) -> Result<&'a [u8], ModelFileError> {
+        let available = (self.bytes.len() - self.pos) as u64;
+        if n > available {
+            return Err(ModelFileError::Truncated { what, needed: n, available });
+        }
+        let start = self.pos;
+        self.pos += n as usize;
+        Ok(&self.bytes[start..self.pos])
+    }
+
+    fn u64(&mut self, what: &'static str) -> Result<u64, ModelFileError> {
+        let raw = self.take(8, what)?;
+        Ok(u64::from_le_bytes(raw.try_into().unwrap_or([0; 8])))
+    }
+}
+
+/// Parse and check the bytes of a `.spall` file.
+pub fn from_bytes(bytes: &[u8]) -> Result<ModelFile, ModelFileError> {
+    if bytes.len() as u64 > MAX_FILE_BYTES {
+        return Err(ModelFileError::TooLarge { len: bytes.len() as u64, max: MAX_FILE_BYTES });
+    }
+    let prefix = &bytes[..bytes.len().min(MAGIC.len())];
+    if prefix != &MAGIC[..prefix.len()] || bytes.is_empty() {
+        return Err(ModelFileError::Foreign { found: prefix.to_vec() });
+    }
+    let mut r = Reader { bytes, pos: 0 };
+    r.take(MAGIC.len() as u64, "magic bytes")?;
+    let version = u32::from_le_bytes(r.take(4, "format version")?.try_into().unwrap_or([0; 4]));
+    if version > FORMAT_VERSION {
+        return Err(ModelFileError::NewerFormat {
+            found: version,
+            supported: FORMAT_VERSION,
+            spall_version: env!("CARGO_PKG_VERSION"),
+        });
+    }
+    if version == 0 {
+        return Err(ModelFileError::UnknownVersion { found: version });
+    }
+    let metadata_len = r.u64("metadata length")?;
+    let json = r.take(metadata_len, "metadata")?;
+    let payload_len = r.u64("payload length")?;
+    let payload = r.take(payload_len, "payload")?;
+    let covered = r.pos;
+    let stored = u32::from_le_bytes(r.take(4, "checksum")?.try_into().unwrap_or([0; 4]));
+    if r.pos < bytes.len() {
+        return Err(ModelFileError::TrailingBytes { extra: (bytes.len() - r.pos) as u64 });
+    }
+    let computed = crc32fast::hash(&bytes[..covered]);
+    if stored != computed {
+        return Err(ModelFileError::Checksum { stored, computed });
+    }
+    let metadata: ModelMetadata =
+        serde_json::from_slice(json).map_err(|e| ModelFileError::Metadata { reason: e.to_string() })?;
+    metadata.validate()?;
+    let pipeline: Pipeline = match postcard::from_bytes(payload) {
+        Ok(p) => p,
+        Err(e) => return Err(ModelFileError::Payload { reason: e.to_string() }),
+    };
+    if !pipeline.is_consistent() {
+        return Err(ModelFileError::Payload {
+            reason: "the scaler, SVM and encoder disagree on the number of features or classes".to_string(),
+        });
+    }
+    check_agreement(&metadata, &pipeline)?;
+    Ok(ModelFile { metadata, pipeline })
+}
+
+fn check_agreement(metadata: &ModelMetadata, pipeline: &Pipeline) -> Result<(), ModelFileError> {
+    let inconsistent =
+        |field, metadata: String, payload: String| Err(ModelFileError::Inconsistent { field, metadata, payload });
+    if metadata.classes != pipeline.classes() {
+        return inconsistent("classes", format!("{:?}", metadata.classes), format!("{:?}", pipeline.classes()));
+    }
+    if metadata.encoder != pipeline.encoder().params() {
+        return inconsistent(
+            "encoder",
+            format!("{:?}", metadata.encoder),
+            format!("{:?}", pipeline.encoder().params()),
+        );
+    }
+    let svm = pipeline.svm().spec().params();
+    if metadata.svm != svm {
+        return inconsistent("svm", format!("{:?}", metadata.svm), format!("{svm:?}"));
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::classifier::{Classifier, SvmKernel};
+    use crate::features::EncoderParams;
+
+    fn small_model() -> (ModelMetadata, Pipeline) {
+        let pipeline = crate::classifier::pipeline_test_support::fitted_small();
+        let training = TrainingSummary {
+            manifest_hash: "9f2c".to_string(),
+            windows_per_label: pipeline.classes().iter().map(|&c| (c, 4)).collect(),
+            windows_per_group: [("bearing-a".to_string(), 6), ("bearing-b".to_string(), 6)].into_iter().collect(),
+            window_s: 1.0,
+            shaft_speed_rpm_range: [1730.0, 1797.0],
+            sample_rate_hz_range: [12_000.0, 12_000.0],
+        };
+        let cv = CrossValidationScores {
+            mean_error: 0.25,
+            mean_log_loss: 0.6,
+            objective: 0.256,
+            fold_errors: [("bearing-a".to_string(), 0.5), ("bearing-b".to_string(), 0.0)].into_iter().collect(),
+        };
+        let bearing = BearingGeometry::preset("6205-cwru-de").unwrap();
+        let metadata = ModelMetadata::new(&pipeline, bearing, "CWRU drive end", training, cv, "2026-12-13T09:30:00Z");
+        (metadata, pipeline)
+    }
+
+    #[test]
+    fn round_trip_is_bit_exact_in_predictions() {
+        let (metadata, pipeline) = small_model();
+        let bytes = to_bytes(&metadata, &pipeline).unwrap();
+        let loaded = from_bytes(&bytes).unwrap();
+        assert_eq!(loaded.metadata, metadata);
+        assert_eq!(loaded.pipeline, pipeline);
+        let (spectra, _) = crate::classifier::pipeline_test_support::set(5, 77);
+        for (i, s) in spectra.iter().enumerate() {
+            let a = pipeline.predict(s).unwrap();
+            let b = loaded.pipeline.predict(s).unwrap();
+            for ((la, pa), (lb, pb)) in a.scores.iter().zip(&b.scores) {
+                assert_eq!(la, lb);
+                assert_eq!(pa.to_bits(), pb.to_bits(), "spectrum {i}");
+            }
+        }
+        // and through the file system
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("m.spall");
+        save(&path, &metadata, &pipeline).unwrap();
+        assert_eq!(load(&path).unwrap(), loaded);
+        assert_eq!(std::fs::read(&path).unwrap(), bytes);
+    }
+
+    #[test]
+    fn every_single_byte_flip_is_rejected() {
+        let (metadata, pipeline) = small_model();
+        let bytes = to_bytes(&metadata, &pipeline).unwrap();
+        for pos in 0..bytes.len() {
+            for mask in [0x01u8, 0x80, 0xff] {
+                let mut bad = bytes.clone();
+                bad[pos] ^= mask;
+                match from_bytes(&bad) {
+                    Ok(_) => panic!("flip {mask:02x} at byte {pos} of {} accepted", bytes.len()),
+                    Err(e) => {
+                        let ok = matches!(
+                            e,
+                            ModelFileError::Foreign { .. }
+                                | ModelFileError::NewerFormat { .. }
+                                | ModelFileError::UnknownVersion { .. }
+                                | ModelFileError::Truncated { .. }
+                                | ModelFileError::TrailingBytes { .. }
+                                | ModelFileError::Checksum { .. }
+                        );
+                        assert!(ok, "flip at byte {pos}: unexpected {e}");
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn every_truncation_is_rejected() {
+        let (metadata, pipeline) = small_model();
+        let bytes = to_bytes(&metadata, &pipeline).unwrap();
+        for len in 0..bytes.len() {
+            let err = from_bytes(&bytes[..len]).unwrap_err();
+            let ok = matches!(err, ModelFileError::Truncated { .. } | ModelFileError::Foreign { .. });
+            assert!(ok, "truncated to {len}: {err}");
+            if len >= MAGIC.len() {
+                assert!(matches!(err, ModelFileError::Truncated { .. }), "truncated to {len}: {err}");
+            }
+        }
+        let mut longer = bytes.clone();
+        longer.push(0);
+        assert!(matches!(from_bytes(&longer), Err(ModelFileError::TrailingBytes { extra: 1 })));
+    }
+
+    #[test]
+    fn foreign_and_newer_files_say_so() {
+        let err = from_bytes(b"PK\x03\x04 this is a zip").unwrap_err();
+        assert!(matches!(err, ModelFileError::Foreign { .. }), "{err}");
+        assert!(err.to_string().contains("not a spall model file"));
+        let (metadata, pipeline) = small_model();
+        let mut bytes = to_bytes(&metadata, &pipeline).unwrap();
+        bytes[8..12].copy_from_slice(&2u32.to_le_bytes());
+        let err = from_bytes(&bytes).unwrap_err();
+        assert!(matches!(err, ModelFileError::NewerFormat { found: 2, supported: 1, .. }), "{err}");
+        assert!(err.to_string().contains("newer"), "{err}");
+        let err = load(Path::new("../definitely/not/here.spall")).unwrap_err();
+        assert!(err.to_string().contains("not/here.spall"), "{err}");
+    }
+
+    /// A file whose checksum is right but whose contents disagree must still be refused.
+    fn reseal(metadata_json: &[u8], payload: &[u8]) -> Vec<u8> {
+        let mut out = Vec::new();
+        out.extend_from_slice(&MAGIC);
+        out.extend_from_slice(&FORMAT_VERSION.to_le_bytes());
+        out.extend_from_slice(&(metadata_json.len() as u64).to_le_bytes());
+        out.extend_from_slice(metadata_json);
+        out.extend_from_slice(&(payload.len() as u64).to_le_bytes());
+        out.extend_from_slice(payload);
+        let crc = crc32fast::hash(&out);
+        out.extend_from_slice(&crc.to_le_bytes());
+        out
+    }
+
+    #[test]
+    fn metadata_that_disagrees_with_the_payload_is_refused() {
+        let (metadata, pipeline) = small_model();
+        let payload = postcard::to_allocvec(&pipeline).unwrap();
+        let mut wrong_classes = metadata.clone();
+        wrong_classes.classes.pop();
+        let mut wrong_encoder = metadata.clone();
+        wrong_encoder.encoder = EncoderParams::new(0.3, 49, 0.0);
+        let mut wrong_svm = metadata.clone();
+        wrong_svm.svm.kernel = SvmKernel::Rbf { gamma: 0.1 };
+        for (m, field) in [(wrong_classes, "classes"), (wrong_encoder, "encoder"), (wrong_svm, "svm")] {
+            let bytes = reseal(&serde_json::to_vec(&m).unwrap(), &payload);
+            match from_bytes(&bytes) {
+                Err(ModelFileError::Inconsistent { field: f, .. }) => assert_eq!(f, field),
+                other => panic!("{field}: {other:?}"),
+            }
+            assert!(to_bytes(&m, &pipeline).is_err(), "{field}: writing must refuse too");
+        }
+        let mut bad_time = metadata.clone();
+        bad_time.created_at = "yesterday".to_string();
+        let bytes = reseal(&serde_json::to_vec(&bad_time).unwrap(), &payload);
+        assert!(matches!(from_bytes(&bytes), Err(ModelFileError::Metadata { .. })));
+        let json = serde_json::to_vec(&metadata).unwrap();
+        let bytes = reseal(&json, &payload[..payload.len() - 3]);
+        assert!(matches!(from_bytes(&bytes), Err(ModelFileError::Payload { .. })));
+        assert!(pipeline.svm().n_features() == 50);
+    }
+
+    #[test]
+    fn timestamps_are_checked() {
+        for good in ["2026-12-13T09:30:00Z", "2026-12-13T09:30:00.123+01:00", "1999-01-31t23:59:60z"] {
+            assert!(is_rfc3339(good), "{good}");
+        }
+        for bad in [
+            "",
+            "2026-12-13",
+            "2026-13-13T09:30:00Z",
+            "2026-12-13T09:30:00",
+            "2026-12-13T09:30:00.Z",
+            "2026-12-13 09:30:00Z",
+        ] {
+            assert!(!is_rfc3339(bad), "{bad}");
+        }
+    }
+}
