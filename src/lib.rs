@@ -17,6 +17,7 @@
 //! - [`formats`]: `.mat` (level 5), Paderborn and CWRU layouts, WAV, CSV, `.npy`, the dataset manifest.
 //! - [`classifier`]: standard scaler, SVM (libsvm-rs) with calibrated probabilities, the fitted `Pipeline`.
 //! - [`model_file`]: the `.spall` model file (magic, version, JSON metadata, postcard payload, CRC-32).
+//! - [`training`]: windows, leave-one-group-out CV, Bayesian optimisation (GP + gp_hedge), search, evaluation.
 //! - [`cli`]: the `spall` command line, a thin layer over the modules above.
 
 pub mod bearing;
@@ -27,3 +28,4 @@ pub mod dsp;
 pub mod features;
 pub mod formats;
 pub mod model_file;
+pub mod training;

@@ -1,0 +1,558 @@
+//! The search of thesis section 3.5: Bayesian optimisation of the encoder's and the SVM's parameters together,
+//! minimising the mean error over leave-one-group-out folds of the training groups.
+//!
+//! - Objective of a point: for each fold (one held-out group) encode every window, fit the scaler and SVM on the
+//!   other groups, validate on the held-out group; `objective = mean fold error + tie_break_weight x mean fold
+//!   log-loss`. The log-loss term only matters when errors tie, typically when every fold is already perfect and
+//!   the error alone gives the optimiser nothing to choose by; `tie_break_weight = 0` turns it off.
+//! - A fold whose training groups hold a single class predicts that class with probability 1 (the only model such
+//!   data supports) instead of failing.
+//! - Infeasible points (bands that stop short of `needed_order`, the highest characteristic order the model must
+//!   see, or that run past a window's Nyquist order) are not evaluated; they score [`infeasible_objective`], worse
+//!   than any feasible point.
+//! - Folds run in parallel (rayon); every fit is seeded, so a point's objective is a pure function of the point.
+
+use std::collections::BTreeMap;
+
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use super::bayesopt::{Acquisition, BayesOptParams, Dimension, Point, Space, Value};
+use super::cv::{leave_one_group_out, Fold};
+use super::{TrainingError, MIN_PROBABILITY};
+use crate::bearing::CharacteristicOrders;
+use crate::classifier::{Classifier, Pipeline, StandardScaler, SvmKernel, SvmParams};
+use crate::domain::FaultLabel;
+use crate::dsp::EnvelopeSpectrum;
+use crate::features::{BandEncoder, EncoderParams};
+use crate::model_file::CrossValidationScores;
+
+/// What the encoder reads of one window's envelope spectrum.
+#[derive(Debug, Clone, PartialEq)]
+pub struct WindowSpectrum {
+    /// Normalised amplitude (thesis eq. 59), bins from order 0.
+    pub normalised: Vec<f64>,
+    /// Bin spacing in shaft orders.
+    pub order_step: f64,
+}
+
+impl From<&EnvelopeSpectrum> for WindowSpectrum {
+    fn from(s: &EnvelopeSpectrum) -> Self {
+        Self { normalised: s.normalised.clone(), order_step: s.order_step() }
+    }
+}
+
+/// The training windows with their labels and groups (the physical bearing each came from).
+#[derive(Debug, Clone, PartialEq)]
+pub struct TrainingSet {
+    windows: Vec<WindowSpectrum>,
+    labels: Vec<FaultLabel>,
+    groups: Vec<String>,
+}
+
+impl TrainingSet {
+    pub fn new(
+        windows: Vec<WindowSpectrum>,
+        labels: Vec<FaultLabel>,
+        groups: Vec<String>,
+    ) -> Result<Self, TrainingError> {
+        if windows.is_empty() {
+            return Err(TrainingError::NoSamples);
+        }
+        for (what, got) in [("labels", labels.len()), ("groups", groups.len())] {
+            if got != windows.len() {
+                return Err(TrainingError::LengthMismatch { what, got, expected: windows.len() });
+            }
+        }
+        Ok(Self { windows, labels, groups })
+    }
+
+    pub fn len(&self) -> usize {
+        self.windows.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.windows.is_empty()
+    }
+
+    pub fn labels(&self) -> &[FaultLabel] {
+        &self.labels
+    }
+
+    pub fn groups(&self) -> &[String] {
+        &self.groups
+    }
+
+    /// Windows per label and per group, as the model file records them.
+    pub fn counts(&self) -> (BTreeMap<FaultLabel, usize>, BTreeMap<String, usize>) {
+        let mut per_label = BTreeMap::new();
+        let mut per_group = BTreeMap::new();
+        for (l, g) in self.labels.iter().zip(&self.groups) {
+            *per_label.entry(*l).or_insert(0) += 1;
+            *per_group.entry(g.clone()).or_insert(0) += 1;
+        }
+        (per_label, per_group)
+    }
+
+    /// Every window encoded, or why the encoder cannot serve (named by window).
+    fn encode(&self, encoder: &BandEncoder, needed_order: f64) -> Result<Vec<Vec<f64>>, String> {
+        self.windows
+            .iter()
+            .enumerate()
+            .map(|(i, w)| {
+                let reach = encoder.highest_order(w.order_step).map_err(|e| format!("window {i}: {e}"))?;
+                if reach < needed_order {
+                    return Err(format!("bands reach order {reach:.3}, short of the needed order {needed_order:.3}"));
+                }
+                Ok(encoder
+                    .encode_normalised(&w.normalised, w.order_step)
+                    .map_err(|e| format!("window {i}: {e}"))?
+                    .features)
+            })
+            .collect()
+    }
+}
+
+/// The SVM kernels the search may choose.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum KernelKind {
+    Polynomial,
+    Rbf,
+}
+
+/// Inclusive bounds of every searched parameter.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SearchBounds {
+    pub span_orders: [f64; 2],
+    pub n_features: [usize; 2],
+    pub overlap: [f64; 2],
+    pub kernels: Vec<KernelKind>,
+    pub c: [f64; 2],
+    /// Searched log-uniformly.
+    pub gamma: [f64; 2],
+    pub degree: [u32; 2],
+    pub coef0: [f64; 2],
+}
+
+impl SearchBounds {
+    /// The thesis' ranges: span from the cage order to 1, N 50-100, overlap -1 to 0.45, C 1-8, gamma 0.01-0.6;
+    /// degree 2-6 and coef0 0-2 bracket the polynomial kernels it found best (degree 5-6, coef0 1-1.5).
+    pub fn for_bearing(orders: &CharacteristicOrders) -> Self {
+        Self {
+            span_orders: [orders.ftf.min(1.0), 1.0],
+            n_features: [50, 100],
+            overlap: [-1.0, 0.45],
+            kernels: vec![KernelKind::Polynomial, KernelKind::Rbf],
+            c: [1.0, 8.0],
+            gamma: [0.01, 0.6],
+            degree: [2, 6],
+            coef0: [0.0, 2.0],
+        }
+    }
+
+    fn space(&self) -> Result<Space, TrainingError> {
+        if self.kernels.is_empty() {
+            return Err(TrainingError::BadDimension { name: "kernel".into(), reason: "no kernel to choose".into() });
+        }
+        let names: Vec<&str> = self
+            .kernels
+            .iter()
+            .map(|k| match k {
+                KernelKind::Polynomial => "polynomial",
+                KernelKind::Rbf => "rbf",
+            })
+            .collect();
+        Space::new(vec![
+            Dimension::real("span_orders", self.span_orders[0], self.span_orders[1]),
+            Dimension::integer("n_features", self.n_features[0] as i64, self.n_features[1] as i64),
+            Dimension::real("overlap", self.overlap[0], self.overlap[1]),
+            Dimension::categorical("kernel", &names),
+            Dimension::real("c", self.c[0], self.c[1]),
+            Dimension::log_real("gamma", self.gamma[0], self.gamma[1]),
+            Dimension::integer("degree", i64::from(self.degree[0]), i64::from(self.degree[1])),
+            Dimension::real("coef0", self.coef0[0], self.coef0[1]),
+        ])
+    }
+
+    fn params_at(&self, point: &Point, platt_seed: u64) -> CandidateParams {
+        let real = |i: usize| point[i].as_f64().unwrap_or(f64::NAN);
+        let kernel = match point[3] {
+            Value::Categorical(i) => self.kernels.get(i).copied().unwrap_or(KernelKind::Rbf),
+            _ => KernelKind::Rbf,
+        };
+        let gamma = real(5);
+        let kernel = match kernel {
+            KernelKind::Polynomial => SvmKernel::Polynomial { gamma, coef0: real(7), degree: real(6) as u32 },
+            KernelKind::Rbf => SvmKernel::Rbf { gamma },
+        };
+        CandidateParams {
+            encoder: EncoderParams::new(real(0), real(1) as usize, real(2)),
+            svm: SvmParams::new(kernel, real(4)).platt_seed(platt_seed),
+        }
+    }
+}
+
+/// One point of the search: encoder and SVM parameters.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct CandidateParams {
+    pub encoder: EncoderParams,
+    pub svm: SvmParams,
+}
+
+/// Settings of a search.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SearchParams {
+    pub bounds: SearchBounds,
+    pub calls: usize,
+    pub initial_points: usize,
+    pub seed: u64,
+    /// Weight of the mean log-loss added to the mean error.
+    pub tie_break_weight: f64,
+    /// The highest order (shaft orders) the bands must reach.
+    pub needed_order: f64,
+}
+
+impl SearchParams {
+    /// 20 calls of which 10 random, tie-break weight 0.01, bands reaching past the bearing's highest line.
+    pub fn for_bearing(orders: &CharacteristicOrders) -> Self {
+        Self {
+            bounds: SearchBounds::for_bearing(orders),
+            calls: 20,
+            initial_points: 10,
+            seed: 0,
+            tie_break_weight: 0.01,
+            needed_order: orders.highest(),
+        }
+    }
+}
+
+/// The objective of an infeasible point: above the worst feasible objective (error 1 and every probability at the
+/// clamp).
+pub fn infeasible_objective(tie_break_weight: f64) -> f64 {
+    1.0 + tie_break_weight * -MIN_PROBABILITY.ln() + 1.0
+}
+
+/// One call of the search.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CallRecord {
+    pub call: usize,
+    pub params: CandidateParams,
+    pub objective: f64,
+    /// `None` when the point was infeasible.
+    pub scores: Option<CrossValidationScores>,
+    pub infeasible: Option<String>,
+    /// The acquisition that proposed the point; `None` for initial random points.
+    pub acquisition: Option<Acquisition>,
+}
+
+/// The outcome of a search.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SearchResult {
+    pub best: CandidateParams,
+    pub best_scores: CrossValidationScores,
+    pub history: Vec<CallRecord>,
+    /// The best parameters fitted on every training window.
+    pub pipeline: Pipeline,
+}
+
+/// Scores of one fold's validation windows.
+struct FoldScore {
+    group: String,
+    error: f64,
+    log_loss: f64,
+}
+
+fn score_fold(
+    rows: &[Vec<f64>],
+    set: &TrainingSet,
+    fold: &Fold<String>,
+    svm: &SvmParams,
+) -> Result<FoldScore, TrainingError> {
+    let train_rows: Vec<Vec<f64>> = fold.train.iter().map(|&i| rows[i].clone()).collect();
+    let train_labels: Vec<FaultLabel> = fold.train.iter().map(|&i| set.labels[i]).collect();
+    let scaler = StandardScaler::fit(&train_rows)?;
+    let spec = svm.check()?;
+    let mut classes = train_labels.clone();
+    classes.sort();
+    classes.dedup();
+    let model =
+        if classes.len() >= 2 { Some(spec.fit(&scaler.transform_rows(&train_rows)?, &train_labels)?) } else { None };
+    let mut wrong = 0usize;
+    let mut log_loss = 0.0;
+    for &i in &fold.validation {
+        let truth = set.labels[i];
+        let (predicted, p_truth) = match &model {
+            Some(m) => {
+                let p = m.predict_proba(&scaler.transform(&rows[i])?)?;
+                let best = (0..p.len()).fold(0, |b, k| if p[k] > p[b] { k } else { b });
+                let p_truth = m.classes().iter().position(|&c| c == truth).map_or(0.0, |k| p[k]);
+                (m.classes()[best], p_truth)
+            }
+            None => (classes[0], if classes[0] == truth { 1.0 } else { 0.0 }),
+        };
+        wrong += usize::from(predicted != truth);
+        log_loss -= p_truth.max(MIN_PROBABILITY).ln();
+    }
+    let n = fold.validation.len() as f64;
+    Ok(FoldScore { group: fold.held_out.clone(), error: wrong as f64 / n, log_loss: log_loss / n })
+}
+
+/// Why a point could not be evaluated.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Infeasible {
+    /// The encoder or SVM parameters are out of range or the bands do not fit the windows.
+    Point(String),
+    /// The data cannot be cross-validated (fewer than two groups) or a fit failed.
+    Data(TrainingError),
+}
+
+/// Leave-one-group-out scores of one point.
+pub fn cross_validate(
+    set: &TrainingSet,
+    params: &CandidateParams,
+    needed_order: f64,
+    tie_break_weight: f64,
+) -> Result<CrossValidationScores, Infeasible> {
+    let folds = leave_one_group_out(&set.groups).map_err(Infeasible::Data)?;
+    let encoder = params.encoder.check().map_err(|e| Infeasible::Point(e.to_string()))?;
+    params.svm.check().map_err(|e| Infeasible::Point(e.to_string()))?;
+    let rows = set.encode(&encoder, needed_order).map_err(Infeasible::Point)?;
+    let scores: Vec<FoldScore> = folds
+        .par_iter()
+        .map(|fold| score_fold(&rows, set, fold, &params.svm))
+        .collect::<Result<_, _>>()
+        .map_err(Infeasible::Data)?;
+    let k = scores.len() as f64;
+    let mean_error = scores.iter().map(|s| s.error).sum::<f64>() / k;
+    let mean_log_loss = scores.iter().map(|s| s.log_loss).sum::<f64>() / k;
+    Ok(CrossValidationScores {
+        mean_error,
+        mean_log_loss,
+        objective: mean_error + tie_break_weight * mean_log_loss,
+        fold_errors: scores.into_iter().map(|s| (s.group, s.error)).collect(),
+    })
+}
+
+/// Search the bounds for the point with the lowest objective, reporting each call to `progress`, then fit the best
+/// point on all of `set`.
+pub fn search(
+    set: &TrainingSet,
+    params: &SearchParams,
+    progress: &mut dyn FnMut(&CallRecord),
+) -> Result<SearchResult, TrainingError> {
+    leave_one_group_out(&set.groups)?;
+    if !(params.tie_break_weight.is_finite() && params.tie_break_weight >= 0.0) {
+        return Err(TrainingError::BadSetting {
+            field: "tie_break_weight",
+            expected: "a finite number >= 0",
+            value: params.tie_break_weight,
+        });
+    }
+    if !(params.needed_order.is_finite() && params.needed_order >= 0.0) {
+        return Err(TrainingError::BadSetting {
+            field: "needed_order",
+            expected: "a finite order >= 0",
+            value: params.needed_order,
+        });
+    }
+    let space = params.bounds.space()?;
+    let optimiser = BayesOptParams {
+        n_calls: params.calls,
+        n_initial_points: params.initial_points,
+        seed: params.seed,
+        ..BayesOptParams::default()
+    }
+    .check()?;
+    let penalty = infeasible_objective(params.tie_break_weight);
+    let mut history: Vec<CallRecord> = Vec::with_capacity(params.calls);
+    let mut data_error: Option<TrainingError> = None;
+    let result = optimiser.minimize(&space, |point| {
+        let candidate = params.bounds.params_at(point, params.seed);
+        let (objective, scores, infeasible) =
+            match cross_validate(set, &candidate, params.needed_order, params.tie_break_weight) {
+                Ok(s) => (s.objective, Some(s), None),
+                Err(Infeasible::Point(reason)) => (penalty, None, Some(reason)),
+                Err(Infeasible::Data(e)) => {
+                    let reason = e.to_string();
+                    data_error.get_or_insert(e);
+                    (penalty, None, Some(reason))
+                }
+            };
+        let record =
+            CallRecord { call: history.len(), params: candidate, objective, scores, infeasible, acquisition: None };
+        progress(&record);
+        history.push(record);
+        objective
+    });
+    for (record, trial) in history.iter_mut().zip(&result.trials) {
+        record.acquisition = trial.acquisition;
+    }
+    let (best, best_scores) = history
+        .iter()
+        .filter_map(|r| r.scores.as_ref().map(|s| (r, s)))
+        .min_by(|a, b| a.0.objective.total_cmp(&b.0.objective))
+        .ok_or_else(|| match data_error.clone() {
+            Some(e) => e,
+            None => TrainingError::NothingFeasible {
+                reason: history.last().and_then(|r| r.infeasible.clone()).unwrap_or_default(),
+            },
+        })?;
+    let encoder = best.params.encoder.check().map_err(crate::classifier::ClassifierError::from)?;
+    let rows = set.encode(&encoder, params.needed_order).map_err(|reason| TrainingError::NothingFeasible { reason })?;
+    let pipeline = Pipeline::fit_features(encoder, &best.params.svm.check()?, &rows, &set.labels)?;
+    Ok(SearchResult { best: best.params, best_scores: best_scores.clone(), history, pipeline })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+
+    /// Windows with one line at a class's order (no harmonics), 2 groups per class, `per_group` windows each.
+    /// Outer and inner race lines sit only 0.25 orders apart, so wide bands mix them up.
+    fn planted_set(per_group: usize, seed: u64) -> TrainingSet {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        let order_step = 0.02;
+        let bins = 801; // orders 0..=16
+        let mut windows = Vec::new();
+        let mut labels = Vec::new();
+        let mut groups = Vec::new();
+        for (label, line) in
+            [(FaultLabel::Healthy, None), (FaultLabel::OuterRace, Some(3.05)), (FaultLabel::InnerRace, Some(3.30))]
+        {
+            for g in 0..2 {
+                for _ in 0..per_group {
+                    let mut x: Vec<f64> = (0..bins).map(|_| rng.random_range(0.0..0.3)).collect();
+                    if let Some(order) = line {
+                        let jitter: f64 = rng.random_range(-0.02..0.02);
+                        x[((order + jitter) / order_step).round() as usize] = 1.0;
+                    }
+                    let max = x.iter().copied().fold(0.0, f64::max);
+                    let min = x.iter().copied().fold(f64::INFINITY, f64::min);
+                    windows
+                        .push(WindowSpectrum { normalised: x.iter().map(|v| (v - min) / max).collect(), order_step });
+                    labels.push(label);
+                    groups.push(format!("{label}-{g}"));
+                }
+            }
+        }
+        TrainingSet::new(windows, labels, groups).unwrap()
+    }
+
+    fn bounds() -> SearchBounds {
+        SearchBounds {
+            span_orders: [0.05, 1.0],
+            n_features: [5, 60],
+            overlap: [-1.0, 0.45],
+            kernels: vec![KernelKind::Polynomial, KernelKind::Rbf],
+            c: [1.0, 8.0],
+            gamma: [0.01, 0.6],
+            degree: [2, 4],
+            coef0: [0.0, 2.0],
+        }
+    }
+
+    #[test]
+    fn search_finds_the_planted_optimum_and_survives_infeasible_points() {
+        let set = planted_set(5, 1);
+        let params = SearchParams {
+            bounds: bounds(),
+            calls: 20,
+            initial_points: 10,
+            seed: 3,
+            tie_break_weight: 0.01,
+            needed_order: 5.0,
+        };
+        let mut seen = 0;
+        let result = search(&set, &params, &mut |r| {
+            assert_eq!(r.call, seen);
+            seen += 1;
+        })
+        .unwrap();
+        assert_eq!(seen, 20);
+        assert_eq!(result.best_scores.mean_error, 0.0, "{:?}", result.best);
+        let errors: Vec<f64> = result.history.iter().filter_map(|r| r.scores.as_ref().map(|s| s.mean_error)).collect();
+        assert!(errors.iter().any(|&e| e > 0.2), "the space has bad regions: {errors:?}");
+        assert!(result.history.iter().any(|r| r.infeasible.is_some()), "some points cannot reach order 5");
+        for r in result.history.iter().filter(|r| r.infeasible.is_some()) {
+            assert_eq!(r.objective, infeasible_objective(0.01));
+        }
+        // The final pipeline is the best point fitted on everything, and it diagnoses fresh windows.
+        assert_eq!(result.pipeline.encoder().params(), result.best.encoder);
+        let fresh = planted_set(3, 2);
+        let rows: Vec<Vec<f64>> = fresh
+            .windows
+            .iter()
+            .map(|w| result.pipeline.encoder().encode_normalised(&w.normalised, w.order_step).unwrap().features)
+            .collect();
+        let diagnoses = result.pipeline.predict_features_rows(&rows).unwrap();
+        let right = diagnoses.iter().zip(fresh.labels()).filter(|(d, l)| d.label == **l).count();
+        assert!(right as f64 >= 0.9 * fresh.len() as f64, "{right} of {}", fresh.len());
+        // Deterministic.
+        let again = search(&set, &params, &mut |_| {}).unwrap();
+        assert_eq!(again.history, result.history);
+    }
+
+    #[test]
+    fn wide_bands_confuse_close_lines_and_narrow_ones_separate_them() {
+        let set = planted_set(5, 4);
+        let point = |span: f64, n: usize, overlap: f64| CandidateParams {
+            encoder: EncoderParams::new(span, n, overlap),
+            svm: SvmParams::new(SvmKernel::Rbf { gamma: 0.05 }, 4.0),
+        };
+        // Band [3, 4) holds both lines (3.03..3.07 and 3.28..3.32): outer and inner race are indistinguishable.
+        let wide = cross_validate(&set, &point(1.0, 10, 0.0), 5.0, 0.0).unwrap();
+        assert!(wide.mean_error > 0.2, "{wide:?}");
+        assert_eq!(wide.objective, wide.mean_error, "weight 0 leaves the error alone");
+        let narrow = cross_validate(&set, &point(0.2, 30, 0.0), 5.0, 0.01).unwrap();
+        assert_eq!(narrow.mean_error, 0.0, "{narrow:?}");
+        assert!((narrow.objective - 0.01 * narrow.mean_log_loss).abs() < 1e-15);
+        assert_eq!(narrow.fold_errors.len(), 6);
+        match cross_validate(&set, &point(0.1, 10, 0.0), 5.0, 0.0) {
+            Err(Infeasible::Point(reason)) => assert!(reason.contains("short of the needed order"), "{reason}"),
+            other => panic!("{other:?}"),
+        }
+        match cross_validate(&set, &point(1.0, 30, 0.0), 5.0, 0.0) {
+            Err(Infeasible::Point(reason)) => assert!(reason.contains("Nyquist"), "{reason}"),
+            other => panic!("{other:?}"),
+        }
+    }
+
+    #[test]
+    fn a_fold_without_a_second_class_predicts_the_one_it_has() {
+        // Two groups, each a single class: every fold trains on one class only.
+        let full = planted_set(3, 5);
+        let keep: Vec<usize> = (0..full.len())
+            .filter(|&i| full.groups[i].ends_with("-0") && full.labels[i] != FaultLabel::InnerRace)
+            .collect();
+        let set = TrainingSet::new(
+            keep.iter().map(|&i| full.windows[i].clone()).collect(),
+            keep.iter().map(|&i| full.labels[i]).collect(),
+            keep.iter().map(|&i| full.groups[i].clone()).collect(),
+        )
+        .unwrap();
+        let point = CandidateParams {
+            encoder: EncoderParams::new(0.1, 60, 0.0),
+            svm: SvmParams::new(SvmKernel::Rbf { gamma: 0.05 }, 4.0),
+        };
+        let s = cross_validate(&set, &point, 5.0, 0.0).unwrap();
+        assert_eq!(s.mean_error, 1.0);
+        assert!((s.mean_log_loss + MIN_PROBABILITY.ln()).abs() < 1e-12);
+        let one_group =
+            TrainingSet::new(vec![full.windows[0].clone()], vec![FaultLabel::Healthy], vec!["g".into()]).unwrap();
+        assert!(matches!(
+            cross_validate(&one_group, &point, 5.0, 0.0),
+            Err(Infeasible::Data(TrainingError::TooFewGroups { .. }))
+        ));
+        let params = SearchParams {
+            calls: 3,
+            initial_points: 3,
+            ..SearchParams::for_bearing(
+                &crate::bearing::BearingGeometry::preset("6203").unwrap().characteristic_orders(),
+            )
+        };
+        assert!(matches!(search(&one_group, &params, &mut |_| {}), Err(TrainingError::TooFewGroups { groups: 1 })));
+    }
+}
