@@ -241,6 +241,15 @@ pub fn load(path: &Path) -> Result<ModelFile, ModelFileError> {
     from_bytes(&std::fs::read(path).map_err(io)?)
 }
 
+/// The metadata of a model file as pretty JSON, after every check `load` makes (`spall model inspect FILE`).
+pub fn inspect(path: &Path) -> Result<String, ModelFileError> {
+    let model = load(path)?;
+    let mut text = serde_json::to_string_pretty(&model.metadata)
+        .map_err(|e| ModelFileError::Metadata { reason: e.to_string() })?;
+    text.push('\n');
+    Ok(text)
+}
+
 /// Cursor over the file's bytes that reports a short read as `Truncated`.
 struct Reader<'a> {
     bytes: &'a [u8],
@@ -383,6 +392,9 @@ mod tests {
         let path = dir.path().join("m.spall");
         save(&path, &metadata, &pipeline).unwrap();
         assert_eq!(load(&path).unwrap(), loaded);
+        let text = inspect(&path).unwrap();
+        assert_eq!(serde_json::from_str::<ModelMetadata>(&text).unwrap(), metadata);
+        assert!(text.contains("\"rig\": \"CWRU drive end\""), "{text}");
         assert_eq!(std::fs::read(&path).unwrap(), bytes);
     }
 

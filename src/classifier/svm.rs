@@ -1,11 +1,14 @@
 //! The SVM behind one small trait, [`Classifier`], implemented with libsvm-rs (a pure-Rust port of LIBSVM).
 //!
 //! Why libsvm-rs and not linfa-svm (measured on this machine, seeded 3-class poly-5 problem of 800 x 60, C = 4,
-//! gamma 0.05, coef0 1, best of 5, `/tmp/svmcmp` reproduction described in `benches/svm.rs`):
-//! libsvm-rs 0.9.2 one-vs-one fit 77 ms (363 ms with LIBSVM's own probability calibration), linfa-svm 0.8.1
-//! one-vs-rest as 3 binary fits 300 ms (454 ms with Platt scaling). linfa-svm is two-class only, its polynomial
-//! kernel has no gamma and its one-vs-rest wrapper gives labels without probabilities; libsvm-rs is the algorithm
-//! scikit-learn (and so the thesis) uses: one-vs-one with pairwise Platt scaling coupled by Wu, Lin and Weng.
+//! gamma 0.05, coef0 1): libsvm-rs 0.9.2 one-vs-one fit 77 ms (363 ms with LIBSVM's own probability calibration),
+//! linfa-svm 0.8.1 one-vs-rest as 3 binary fits 300 ms (454 ms with its Platt scaling), best of 5 in a scratch
+//! crate outside this repository. `cargo bench --bench svm` here: 82 ms for `svm_train` alone, 353 ms for
+//! [`SvmSpec::fit`] with the seeded calibration, 71 us for one prediction from a feature row. linfa-svm is
+//! two-class only, its polynomial kernel has no gamma and its one-vs-rest wrapper gives labels without
+//! probabilities; libsvm-rs is the algorithm scikit-learn (and so the thesis) uses: one-vs-one with pairwise Platt
+//! scaling coupled by the method of Wu, Lin and Weng. Its models are serde (behind its `serde` feature) and
+//! re-validated by libsvm-rs when deserialised.
 //!
 //! Determinism: LIBSVM calibrates each pair's Platt sigmoid on a 5-fold CV whose shuffle draws from a process-wide
 //! `rand()` replica that cannot be reseeded, so a model would depend on what was fitted before it in the process
@@ -298,6 +301,11 @@ impl SvmModel {
             && self.model.prob_a.len() == k * (k - 1) / 2
             && self.model.prob_b.len() == k * (k - 1) / 2
             && self.model.sv.iter().all(|sv| sv.len() == self.n_features)
+            && self.model.param == {
+                let mut p = self.spec.libsvm_parameter();
+                p.probability = true;
+                p
+            }
     }
 
     /// Probabilities for a batch of rows.

@@ -1,0 +1,70 @@
+//! SVM cost on the problem the project sized its choice on: seeded 3 classes, 800 rows x 60 features, polynomial
+//! kernel of degree 5 (gamma 0.05, coef0 1), C = 4.
+//!
+//! - `svm/fit_calibrated`: what the pipeline does per fit, LIBSVM one-vs-one training plus the seeded Platt
+//!   calibration (5-fold CV per class pair);
+//! - `svm/fit_libsvm_only`: libsvm-rs' `svm_train` alone, the figure comparable with other crates' plain fits;
+//! - `svm/predict_one`: one diagnosis from an encoded feature row (scaling + SVM + pairwise coupling).
+//!
+//! `cargo bench --bench svm`. The linfa-svm 0.8.1 comparison (one-vs-rest as 3 binary fits on the same rows, kernel
+//! on sqrt(gamma)-scaled rows since its polynomial kernel has no gamma) was measured in a scratch crate outside
+//! this repository so linfa stays out of the dependency tree; see the classifier module docs for the figures.
+
+use criterion::{criterion_group, criterion_main, Criterion};
+use rand::{Rng, SeedableRng};
+use rand_distr::{Distribution, Normal};
+use spall::classifier::{Pipeline, SvmKernel, SvmParams};
+use spall::domain::FaultLabel;
+use spall::features::EncoderParams;
+
+fn problem() -> (Vec<Vec<f64>>, Vec<FaultLabel>) {
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(42);
+    let noise = Normal::new(0.0, 1.0).expect("unit normal");
+    let classes = [FaultLabel::Healthy, FaultLabel::OuterRace, FaultLabel::InnerRace];
+    let means: Vec<Vec<f64>> = classes.iter().map(|_| (0..60).map(|_| rng.random_range(-0.6..0.6)).collect()).collect();
+    let mut rows = Vec::new();
+    let mut labels = Vec::new();
+    for i in 0..800 {
+        let c = i % 3;
+        rows.push((0..60).map(|j| means[c][j] + noise.sample(&mut rng)).collect());
+        labels.push(classes[c]);
+    }
+    (rows, labels)
+}
+
+fn bench(c: &mut Criterion) {
+    let (rows, labels) = problem();
+    let params = SvmParams::new(SvmKernel::Polynomial { gamma: 0.05, coef0: 1.0, degree: 5 }, 4.0);
+    let spec = params.check().expect("valid parameters");
+    let mut group = c.benchmark_group("svm");
+    group.sample_size(10);
+    group.bench_function("fit_calibrated", |b| b.iter(|| spec.fit(&rows, &labels).expect("fit")));
+    let problem = libsvm_rs::SvmProblem {
+        labels: labels.iter().map(|&l| l as u8 as f64).collect(),
+        instances: rows
+            .iter()
+            .map(|r| {
+                r.iter().enumerate().map(|(i, &value)| libsvm_rs::SvmNode { index: i as i32 + 1, value }).collect()
+            })
+            .collect(),
+    };
+    let raw = libsvm_rs::SvmParameterBuilder::new()
+        .kernel_type(libsvm_rs::KernelType::Polynomial)
+        .degree(5)
+        .gamma(0.05)
+        .coef0(1.0)
+        .c(4.0)
+        .build()
+        .expect("valid parameters");
+    libsvm_rs::set_quiet(true);
+    group.bench_function("fit_libsvm_only", |b| b.iter(|| libsvm_rs::train::svm_train(&problem, &raw)));
+    let encoder = EncoderParams::new(0.4, 60, 0.0).check().expect("valid encoder");
+    let pipeline = Pipeline::fit_features(encoder, &spec, &rows, &labels).expect("fit");
+    let row = rows[7].clone();
+    group.sample_size(100);
+    group.bench_function("predict_one", |b| b.iter(|| pipeline.predict_features(&row).expect("predict")));
+    group.finish();
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);
