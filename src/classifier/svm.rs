@@ -448,6 +448,38 @@ pub(crate) mod tests {
         }
     }
 
+    /// Our seeded calibration against LIBSVM's own (same algorithm, other shuffles): close probabilities.
+    #[test]
+    fn calibration_agrees_with_libsvms_own() {
+        let (rows, labels) = blobs(&THREE, 60, 6, 0.8, 31);
+        let spec = SvmParams::new(SvmKernel::Polynomial { gamma: 0.1, coef0: 1.0, degree: 3 }, 2.0).check().unwrap();
+        let ours = spec.fit(&rows, &labels).unwrap();
+        let mut order: Vec<usize> = (0..rows.len()).collect();
+        order.sort_by_key(|&i| labels[i]);
+        let problem = SvmProblem {
+            labels: order.iter().map(|&i| f64::from(class_code(labels[i]))).collect(),
+            instances: order.iter().map(|&i| nodes(&rows[i])).collect(),
+        };
+        let mut param = spec.libsvm_parameter();
+        param.probability = true;
+        let theirs = svm_train(&problem, &param);
+        assert_eq!(theirs.sv, ours.model.sv, "same SVM, only the calibration differs");
+        let (test_rows, _) = blobs(&THREE, 40, 6, 0.8, 32);
+        let mut worst = 0.0f64;
+        let mut total = 0.0;
+        for row in &test_rows {
+            let p = ours.predict_proba(row).unwrap();
+            let (_, q) = predict_probability(&theirs, &nodes(row)).unwrap();
+            for (a, b) in p.iter().zip(&q) {
+                worst = worst.max((a - b).abs());
+                total += (a - b).abs();
+            }
+        }
+        let mean = total / (3 * test_rows.len()) as f64;
+        // Measured: mean 0.014, worst 0.049; a sign or pairing mistake in the calibration gives tenths.
+        assert!(mean < 0.03 && worst < 0.1, "mean |dp| {mean}, worst {worst}");
+    }
+
     #[test]
     fn bad_input_is_a_typed_error() {
         let spec = SvmParams::default().check().unwrap();
