@@ -893,6 +893,35 @@ mod tests {
         assert!(far > 5.0 * near, "far {far}, near {near}");
     }
 
+    /// EI and PI against tiny-step integration over the GP's normal predictive distribution.
+    #[test]
+    fn ei_and_pi_match_numerical_integration() {
+        let mut rng = ChaCha8Rng::seed_from_u64(6);
+        for case in 0..200 {
+            let mu: f64 = rng.random_range(-3.0..3.0);
+            let sigma = rng.random_range(0.01..2.0);
+            let y_best: f64 = rng.random_range(-3.0..3.0);
+            let xi = rng.random_range(0.0..0.1);
+            let threshold = y_best - xi;
+            let (mut ei, mut pi) = (0.0, 0.0);
+            let steps = 20_000;
+            // Integrate up to the threshold exactly, so the cut-off does not fall inside a step.
+            let lo = mu - 10.0 * sigma;
+            let hi = threshold.min(mu + 10.0 * sigma);
+            let h = (hi - lo).max(0.0) / steps as f64;
+            for k in 0..steps {
+                let y = lo + (k as f64 + 0.5) * h;
+                let density = normal_pdf((y - mu) / sigma) / sigma;
+                ei += (threshold - y) * density * h;
+                pi += density * h;
+            }
+            let got_ei = -acquisition_value(Acquisition::Ei, mu, sigma, y_best, 1.96, xi);
+            let got_pi = -acquisition_value(Acquisition::Pi, mu, sigma, y_best, 1.96, xi);
+            assert!((got_ei - ei).abs() < 1e-5 * (1.0 + sigma), "case {case}: EI {got_ei} vs {ei}");
+            assert!((got_pi - pi).abs() < 1e-5, "case {case}: PI {got_pi} vs {pi}");
+        }
+    }
+
     #[test]
     fn normal_cdf_matches_known_values() {
         for (z, want) in
