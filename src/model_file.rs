@@ -173,7 +173,15 @@ fn is_rfc3339(text: &str) -> bool {
     {
         return false;
     }
-    if !((1..=12).contains(&number(5..7)) && (1..=31).contains(&number(8..10)))
+    let (year, month) = (number(0..4), number(5..7));
+    let leap = year % 4 == 0 && (year % 100 != 0 || year % 400 == 0);
+    let month_days = match month {
+        2 if leap => 29,
+        2 => 28,
+        4 | 6 | 9 | 11 => 30,
+        _ => 31,
+    };
+    if !((1..=12).contains(&month) && (1..=month_days).contains(&number(8..10)))
         || number(11..13) > 23
         || number(14..16) > 59
         || number(17..19) > 60
@@ -501,13 +509,17 @@ mod tests {
 
     #[test]
     fn timestamps_are_checked() {
-        for good in ["2026-12-13T09:30:00Z", "2026-12-13T09:30:00.123+01:00", "1999-01-31t23:59:60z"] {
+        for good in
+            ["2026-12-13T09:30:00Z", "2026-12-13T09:30:00.123+01:00", "1999-01-31t23:59:60z", "2024-02-29T00:00:00Z"]
+        {
             assert!(is_rfc3339(good), "{good}");
         }
         for bad in [
             "",
             "2026-12-13",
             "2026-13-13T09:30:00Z",
+            "2026-02-29T00:00:00Z",
+            "2026-04-31T00:00:00Z",
             "2026-12-13T09:30:00",
             "2026-12-13T09:30:00.Z",
             "2026-12-13 09:30:00Z",
