@@ -657,7 +657,7 @@ impl Gp {
         let n = x.len();
         let d = theta.len() - 2;
         let mut noise_boost = 0.0;
-        loop {
+        for _ in 0..12 {
             let mut ky = vec![0.0; n * n];
             for i in 0..n {
                 for j in 0..n {
@@ -672,6 +672,17 @@ impl Gp {
             // Only reachable with duplicate points and no noise: add noise until the matrix is positive definite.
             noise_boost = if noise_boost == 0.0 { 1e-8 } else { noise_boost * 10.0 };
         }
+        // Still not positive definite with noise 1e3 times the amplitude (only non-finite inputs do that): a GP
+        // that knows nothing, prior mean and prior spread everywhere.
+        let mut chol = vec![0.0; n * n];
+        (0..n).for_each(|i| chol[i * n + i] = 1.0);
+        let theta = {
+            let mut t = theta;
+            t[1..=d].iter_mut().for_each(|v| *v = LOG_LS_BOUNDS.0);
+            t
+        };
+        let x = x.iter().map(|row| row.iter().map(|&v| if v.is_finite() { v } else { 0.0 }).collect()).collect();
+        Gp { x, theta, chol, alpha: vec![0.0; n], y_mean, y_std }
     }
 
     /// Mean and standard deviation at a unit point, on the original objective scale.
@@ -920,6 +931,17 @@ mod tests {
             assert!((got_ei - ei).abs() < 1e-5 * (1.0 + sigma), "case {case}: EI {got_ei} vs {ei}");
             assert!((got_pi - pi).abs() < 1e-5, "case {case}: PI {got_pi} vs {pi}");
         }
+    }
+
+    #[test]
+    fn duplicate_and_broken_inputs_give_a_usable_gp() {
+        let mut rng = ChaCha8Rng::seed_from_u64(0);
+        let gp = Gp::fit(&[vec![0.5], vec![0.5], vec![0.5]], &[1.0, 2.0, 3.0], None, 2, &mut rng);
+        let (m, s) = gp.predict(&[0.5]);
+        assert!((m - 2.0).abs() < 0.1 && s.is_finite(), "{m} +- {s}");
+        let gp = Gp::fit(&[vec![f64::NAN], vec![0.2]], &[1.0, 2.0], None, 1, &mut rng);
+        let (m, s) = gp.predict(&[0.7]);
+        assert!((m - 1.5).abs() < 1e-9 && s > 0.0, "{m} +- {s}");
     }
 
     #[test]
