@@ -933,6 +933,27 @@ mod tests {
         }
     }
 
+    /// Golden values from scikit-learn 1.9.1: `ConstantKernel * Matern(nu=2.5, 2 length scales) + WhiteKernel`,
+    /// `log_marginal_likelihood(log [0.8, 0.3, 0.6, 0.05], eval_gradient=True)` and `predict` at (0.5, 0.5)
+    /// (whose std includes the white noise, which ours leaves out as scikit-optimize does).
+    #[test]
+    fn lml_gradient_and_prediction_match_scikit_learn() {
+        let x =
+            vec![vec![0.1, 0.9], vec![0.4, 0.2], vec![0.75, 0.5], vec![0.3, 0.65], vec![0.95, 0.05], vec![0.55, 0.8]];
+        let y = [0.3, -1.2, 0.8, 0.1, 1.5, -0.4];
+        let theta: Vec<f64> = [0.8f64, 0.3, 0.6, 0.05].iter().map(|v| v.ln()).collect();
+        let (lml, grad) = log_marginal_likelihood(&x, &y, &theta, true);
+        assert!((lml - -7.94076879765379).abs() < 1e-9, "{lml}");
+        let want = [0.8052243716665861, -2.1695480157299465, 0.10355425516528483, 0.18646897310436228];
+        for (p, (g, w)) in grad.unwrap().iter().zip(want).enumerate() {
+            assert!((g - w).abs() < 1e-8, "parameter {p}: {g} vs {w}");
+        }
+        let gp = Gp::with_theta(&x, &y, theta, 0.0, 1.0);
+        let (m, s) = gp.predict(&[0.5, 0.5]);
+        assert!((m - -0.5239606834364672).abs() < 1e-9, "{m}");
+        assert!(((s * s + 0.05).sqrt() - 0.41159062432785753).abs() < 1e-9, "{s}");
+    }
+
     #[test]
     fn duplicate_and_broken_inputs_give_a_usable_gp() {
         let mut rng = ChaCha8Rng::seed_from_u64(0);
