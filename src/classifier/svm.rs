@@ -480,6 +480,68 @@ pub(crate) mod tests {
         assert!(mean < 0.03 && worst < 0.1, "mean |dp| {mean}, worst {worst}");
     }
 
+    /// Decision values against scikit-learn 1.9.1's `SVC(decision_function_shape="ovo")` (C LIBSVM inside) on a
+    /// fixed 3-class set: the port solves the same problem to the same answer.
+    #[test]
+    fn decision_values_match_scikit_learn() {
+        let rows: Vec<Vec<f64>> = [
+            [2.041, -2.556, 0.418],
+            [-0.568, -0.453, -0.216],
+            [-2.02, -0.232, -0.865],
+            [3.323, 0.226, -0.353],
+            [-0.281, -0.668, -1.055],
+            [-0.391, 0.482, -0.239],
+            [2.458, -0.2, 0.024],
+            [3.046, 0.545, -0.505],
+            [1.317, 0.541, 1.935],
+            [1.23, -0.244, 1.002],
+            [0.614, -0.292, 0.883],
+            [2.08, 0.092, 0.67],
+            [-2.828, 2.521, -0.96],
+            [-1.669, 1.776, 0.701],
+            [-0.445, 0.424, 0.026],
+            [-0.053, 2.906, 0.747],
+            [0.194, 2.612, -0.206],
+            [-0.926, 2.084, 0.583],
+        ]
+        .iter()
+        .map(|r| r.to_vec())
+        .collect();
+        let labels: Vec<FaultLabel> = (0..18).map(|i| THREE[i / 6]).collect();
+        let test = [[0.2, 0.1, -0.3], [1.2, -0.4, 0.5], [-0.5, 1.7, 0.2]];
+        let cases = [
+            (
+                SvmParams::new(SvmKernel::Polynomial { gamma: 0.3, coef0: 1.0, degree: 3 }, 2.0),
+                [
+                    [-0.03627341462920458, 1.02385162922981, -0.5459413883981148],
+                    [-1.5185868669485485, 0.8183467558304655, 1.2278906664366855],
+                    [1.4035827051049683, -0.16556121353078812, -1.7036283472398557],
+                ],
+                [5, 3, 4],
+            ),
+            (
+                SvmParams::new(SvmKernel::Rbf { gamma: 0.5 }, 1.5),
+                [
+                    [0.5558026019625991, 0.6915971525619657, -0.42799589902728535],
+                    [-1.05211009564765, 0.32576577460796263, 1.0132516405477172],
+                    [0.42757805980574887, -0.7877530303199795, -1.1916140629801069],
+                ],
+                [6, 4, 5],
+            ),
+        ];
+        for (params, want, n_sv) in cases {
+            let model = params.check().unwrap().fit(&rows, &labels).unwrap();
+            assert_eq!(model.model.n_sv, n_sv, "{params:?}");
+            for (t, w) in test.iter().zip(want) {
+                let mut dv = [0.0; 3];
+                predict_values(&model.model, &nodes(t), &mut dv);
+                for (pair, (got, want)) in dv.iter().zip(w).enumerate() {
+                    assert!((got - want).abs() < 1e-6, "{params:?} at {t:?}, pair {pair}: {got} vs {want}");
+                }
+            }
+        }
+    }
+
     #[test]
     fn bad_input_is_a_typed_error() {
         let spec = SvmParams::default().check().unwrap();
