@@ -99,7 +99,7 @@ fn search_save_load_diagnose_evaluate() {
     let before = result.pipeline.predict_batch(&test).unwrap();
     let after = loaded.pipeline.predict_batch(&test).unwrap();
     for (i, (a, b)) in before.iter().zip(&after).enumerate() {
-        let bits = |d: &spall::classifier::Diagnosis| d.scores.iter().map(|(_, p)| p.to_bits()).collect::<Vec<_>>();
+        let bits = |d: &spall::classifier::Diagnosis| d.scores.values().map(|p| p.to_bits()).collect::<Vec<_>>();
         assert_eq!(bits(a), bits(b), "window {i}");
     }
     let predicted: Vec<FaultLabel> = after.iter().map(|d| d.label).collect();

@@ -1,5 +1,7 @@
 //! The fitted pipeline: encoder -> scaler -> SVM, and its answer for one spectrum.
 
+use std::collections::BTreeMap;
+
 use serde::{Deserialize, Serialize};
 
 use super::svm::{Classifier, SvmModel, SvmSpec};
@@ -13,8 +15,9 @@ use crate::features::BandEncoder;
 pub struct Diagnosis {
     /// The most probable class (the first in class order on an exact tie).
     pub label: FaultLabel,
-    /// Every class the model knows with its probability, in class order; they sum to 1.
-    pub scores: Vec<(FaultLabel, f64)>,
+    /// Every class the model knows with its probability (a JSON object keyed by label, in class order); they sum
+    /// to 1.
+    pub scores: BTreeMap<FaultLabel, f64>,
 }
 
 impl Diagnosis {
@@ -30,7 +33,7 @@ impl Diagnosis {
 
     /// The probability given to one class (0 when the model does not know it).
     pub fn score(&self, label: FaultLabel) -> f64 {
-        self.scores.iter().find(|(l, _)| *l == label).map_or(0.0, |(_, p)| *p)
+        self.scores.get(&label).copied().unwrap_or(0.0)
     }
 }
 
@@ -182,9 +185,19 @@ pub(crate) mod tests {
         let diagnoses = pipeline.predict_batch(&test).unwrap();
         for (i, (d, label)) in diagnoses.iter().zip(&labels).enumerate() {
             assert_eq!(d.label, *label, "spectrum {i}: {d:?}");
-            let total: f64 = d.scores.iter().map(|(_, p)| p).sum();
+            let total: f64 = d.scores.values().sum();
             assert!((total - 1.0).abs() < 1e-12, "spectrum {i}: sum {total}");
         }
+    }
+
+    #[test]
+    fn a_diagnosis_reads_as_json_keyed_by_label() {
+        let d = Diagnosis::from_probabilities(&[FaultLabel::Healthy, FaultLabel::InnerRace], &[0.25, 0.75]);
+        assert_eq!(d.label, FaultLabel::InnerRace);
+        let json = serde_json::to_string(&d).unwrap();
+        assert_eq!(json, r#"{"label":"inner_race","scores":{"healthy":0.25,"inner_race":0.75}}"#);
+        assert_eq!(serde_json::from_str::<Diagnosis>(&json).unwrap(), d);
+        assert_eq!(d.score(FaultLabel::Ball), 0.0);
     }
 
     #[test]

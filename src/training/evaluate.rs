@@ -127,7 +127,7 @@ pub fn majority_vote<K: Ord + Clone>(
     for (key, d) in keys.iter().zip(diagnoses) {
         let tally = tallies.entry(key.clone()).or_default();
         tally.entry(d.label).or_insert((0, 0.0)).0 += 1;
-        for &(label, p) in &d.scores {
+        for (&label, &p) in &d.scores {
             tally.entry(label).or_insert((0, 0.0)).1 += p;
         }
     }
@@ -182,7 +182,7 @@ mod tests {
     }
 
     fn d(label: FaultLabel, p: [f64; 3]) -> Diagnosis {
-        Diagnosis { label, scores: vec![(Healthy, p[0]), (OuterRace, p[1]), (InnerRace, p[2])] }
+        Diagnosis { label, scores: [(Healthy, p[0]), (OuterRace, p[1]), (InnerRace, p[2])].into_iter().collect() }
     }
 
     #[test]
