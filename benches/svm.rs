@@ -4,7 +4,9 @@
 //! - `svm/fit_calibrated`: what the pipeline does per fit, LIBSVM one-vs-one training plus the seeded Platt
 //!   calibration (5-fold CV per class pair);
 //! - `svm/fit_libsvm_only`: libsvm-rs' `svm_train` alone, the figure comparable with other crates' plain fits;
-//! - `svm/predict_one`: one diagnosis from an encoded feature row (scaling + SVM + pairwise coupling).
+//! - `svm/predict_one`: one diagnosis from an encoded feature row (scaling + SVM + pairwise coupling);
+//! - `search/cross_validate_480_windows`: one call of the search objective, 480 windows of 1 s at 12 kHz
+//!   (6001 bins) in 8 groups, 3 classes, poly-5, N = 60: encoding plus 8 leave-one-group-out folds on rayon.
 //!
 //! `cargo bench --bench svm`. The linfa-svm 0.8.1 comparison (one-vs-rest as 3 binary fits on the same rows, kernel
 //! on sqrt(gamma)-scaled rows since its polynomial kernel has no gamma) was measured in a scratch crate outside
@@ -66,5 +68,37 @@ fn bench(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, bench);
+fn search_call(c: &mut Criterion) {
+    use spall::training::search::{cross_validate, CandidateParams, TrainingSet, WindowSpectrum};
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(9);
+    let classes =
+        [(FaultLabel::Healthy, None), (FaultLabel::OuterRace, Some(3.585)), (FaultLabel::InnerRace, Some(5.415))];
+    let order_step = 1.0 / 29.95;
+    let (mut windows, mut labels, mut groups) = (Vec::new(), Vec::new(), Vec::new());
+    for i in 0..480 {
+        let (label, line) = classes[i % 3];
+        let mut x: Vec<f64> = (0..6001).map(|_| rng.random_range(0.0..0.4)).collect();
+        if let Some(order) = line {
+            let bin = (order / order_step) as usize;
+            x[bin] += rng.random_range(0.2..0.8);
+        }
+        let max = x.iter().copied().fold(0.0, f64::max);
+        windows.push(WindowSpectrum { normalised: x.iter().map(|v| v / max).collect(), order_step });
+        labels.push(label);
+        groups.push(format!("bearing-{}", (i / 3) % 8));
+    }
+    let set = TrainingSet::new(windows, labels, groups).expect("consistent set");
+    let point = CandidateParams {
+        encoder: EncoderParams::new(0.4, 60, 0.0),
+        svm: SvmParams::new(SvmKernel::Polynomial { gamma: 0.05, coef0: 1.0, degree: 5 }, 4.0),
+    };
+    let mut group = c.benchmark_group("search");
+    group.sample_size(10);
+    group.bench_function("cross_validate_480_windows", |b| {
+        b.iter(|| cross_validate(&set, &point, 5.415, 0.01).expect("feasible point"))
+    });
+    group.finish();
+}
+
+criterion_group!(benches, bench, search_call);
 criterion_main!(benches);
