@@ -345,6 +345,14 @@ fn check_agreement(metadata: &ModelMetadata, pipeline: &Pipeline) -> Result<(), 
             format!("{:?}", pipeline.encoder().params()),
         );
     }
+    let trained_on: Vec<FaultLabel> = metadata.training.windows_per_label.keys().copied().collect();
+    if trained_on != pipeline.classes() {
+        return inconsistent(
+            "training.windows_per_label",
+            format!("windows of {trained_on:?}"),
+            format!("classes {:?}", pipeline.classes()),
+        );
+    }
     let svm = pipeline.svm().spec().params();
     if metadata.svm != svm {
         return inconsistent("svm", format!("{:?}", metadata.svm), format!("{svm:?}"));
@@ -489,7 +497,15 @@ mod tests {
         wrong_encoder.encoder = EncoderParams::new(0.3, 49, 0.0);
         let mut wrong_svm = metadata.clone();
         wrong_svm.svm.kernel = SvmKernel::Rbf { gamma: 0.1 };
-        for (m, field) in [(wrong_classes, "classes"), (wrong_encoder, "encoder"), (wrong_svm, "svm")] {
+        let mut wrong_counts = metadata.clone();
+        wrong_counts.training.windows_per_label.insert(FaultLabel::Ball, 3);
+        wrong_counts.training.windows_per_label.remove(&FaultLabel::Healthy);
+        for (m, field) in [
+            (wrong_classes, "classes"),
+            (wrong_encoder, "encoder"),
+            (wrong_svm, "svm"),
+            (wrong_counts, "training.windows_per_label"),
+        ] {
             let bytes = reseal(&serde_json::to_vec(&m).unwrap(), &payload);
             match from_bytes(&bytes) {
                 Err(ModelFileError::Inconsistent { field: f, .. }) => assert_eq!(f, field),
