@@ -14,6 +14,7 @@
 //! - [`bearing`]: `BearingGeometry`, presets, characteristic frequencies (FTF, BPFO, BPFI, BSF, 2 x BSF).
 //! - [`dsp`]: FFT plan cache, analytic signal, envelope spectrum in shaft orders, band selection.
 //! - [`features`]: the order-band max encoder of thesis eq. 60-64.
+//! - [`simulation`]: the bearing + 4-DOF rig physics simulator (reduced EHD contact, spalls), noise, mixing with real healthy records.
 //! - [`formats`]: `.mat` (level 5), Paderborn and CWRU layouts, WAV, CSV, `.npy`, the dataset manifest.
 //! - [`cli`]: the `spall` command line, a thin layer over the modules above.
 
@@ -23,3 +24,4 @@ pub mod domain;
 pub mod dsp;
 pub mod features;
 pub mod formats;
+pub mod simulation;
