@@ -304,30 +304,13 @@ impl SimulationParams {
             return Err(SimulationError::TooManySamples { samples: total as u64, max: MAX_SAMPLES });
         }
         let sample_period_s = 1.0 / sample_rate.hz();
-        let substeps = match self.substeps_per_sample {
-            Some(n) if (1..=1024).contains(&n) => n,
-            Some(n) => return Err(SimulationError::invalid("substeps_per_sample", "between 1 and 1024", f64::from(n))),
-            None => {
-                let shaft_rate = speed.rad_per_s();
-                let orders = self.bearing.characteristic_orders();
-                let shortest_passage_s = spalls
-                    .iter()
-                    .map(|e| {
-                        let rate = match e.spall.location {
-                            SpallLocation::OuterRace { .. } => orders.ftf * shaft_rate,
-                            SpallLocation::InnerRace { .. } => (1.0 - orders.ftf) * shaft_rate,
-                            SpallLocation::Ball { .. } => orders.bsf * shaft_rate,
-                        };
-                        e.spall.span_rad / rate
-                    })
-                    .fold(f64::INFINITY, f64::min);
-                Simulation::automatic_substeps(sample_period_s, highest_mode_hz, shortest_passage_s)
+        if let Some(n) = self.substeps_per_sample {
+            if !(1..=1024).contains(&n) {
+                return Err(SimulationError::invalid("substeps_per_sample", "between 1 and 1024", f64::from(n)));
             }
-        };
-        let step_s = sample_period_s / f64::from(substeps);
-
+        }
         let orders = self.bearing.characteristic_orders();
-        let effective = EffectiveParams {
+        let mut effective = EffectiveParams {
             shaft_rpm: speed.rpm(),
             shaft_hz: speed.hz(),
             static_load_n: self.static_load_n,
@@ -337,6 +320,8 @@ impl SimulationParams {
             characteristic_hz: orders.scaled(speed.hz()),
             contact_law: self.contact.describe(),
             contact,
+            bearing_load_n: 0.0,
+            bearing_stiffness_n_per_m: 0.0,
             radial_clearance_m: self.radial_clearance_m,
             cage_slip: self.cage_slip,
             unbalance_force_n,
@@ -352,9 +337,42 @@ impl SimulationParams {
             settling_samples: settling_samples as usize,
             cage_phase_rad: self.cage_phase_rad,
             integrator: "rk4, fixed step".to_string(),
-            step_s,
-            substeps_per_sample: substeps,
+            step_s: sample_period_s,
+            substeps_per_sample: 1,
         };
+        let (bearing_load_n, bearing_stiffness_n_per_m) = solver::Model::new(&effective).static_bearing();
+        effective.bearing_load_n = bearing_load_n;
+        effective.bearing_stiffness_n_per_m = bearing_stiffness_n_per_m;
+        let substeps = match self.substeps_per_sample {
+            Some(n) => n,
+            None => {
+                let shaft_rate = speed.rad_per_s();
+                let shortest_passage_s = effective
+                    .spalls
+                    .iter()
+                    .map(|e| {
+                        let rate = match e.spall.location {
+                            SpallLocation::OuterRace { .. } => orders.ftf * shaft_rate,
+                            SpallLocation::InnerRace { .. } => (1.0 - orders.ftf) * shaft_rate,
+                            SpallLocation::Ball { .. } => orders.bsf * shaft_rate,
+                        };
+                        e.spall.span_rad / rate
+                    })
+                    .fold(f64::INFINITY, f64::min);
+                // The step must also follow the contact as it is at this load, when it is stiffer than K_bl says.
+                let loaded_rig = RigParams {
+                    linearised_bearing_stiffness_n_per_m: self
+                        .rig
+                        .linearised_bearing_stiffness_n_per_m
+                        .max(bearing_stiffness_n_per_m),
+                    ..self.rig
+                };
+                let fastest_mode_hz = loaded_rig.linear_modes()[1].natural_hz.max(highest_mode_hz);
+                Simulation::automatic_substeps(sample_period_s, fastest_mode_hz, shortest_passage_s)
+            }
+        };
+        effective.substeps_per_sample = substeps;
+        effective.step_s = sample_period_s / f64::from(substeps);
         Ok(Simulation { sample_rate, effective })
     }
 }
@@ -371,6 +389,10 @@ pub struct EffectiveParams {
     pub characteristic_hz: CharacteristicOrders,
     pub contact_law: String,
     pub contact: ReducedContact,
+    /// Share of the static load the bearing carries at rest (the rest goes to ground through K_h), N.
+    pub bearing_load_n: f64,
+    /// Radial stiffness of the contact law at that load, along the load, N/m (compare K_bl, eq. 70).
+    pub bearing_stiffness_n_per_m: f64,
     pub radial_clearance_m: f64,
     pub cage_slip: Option<CageSlip>,
     /// Amplitude of the unbalance force at this speed, N.

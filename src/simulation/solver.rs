@@ -184,6 +184,25 @@ impl Model {
             .sum()
     }
 
+    /// Load carried by the healthy bearing at rest and its radial stiffness there, `sum K e d^(e-1) cos^2 phi`.
+    pub(crate) fn static_bearing(&self) -> (f64, f64) {
+        let state = self.static_equilibrium();
+        let u = state[2] - state[0];
+        let (s0, c0) = self.cage_phase.sin_cos();
+        let stiffness = (0..self.balls)
+            .map(|j| {
+                let c = c0 * self.ball_cos[j] - s0 * self.ball_sin[j];
+                let d = u * c - self.clearance;
+                if d > 0.0 {
+                    self.stiffness * self.exponent * d.powf(self.exponent - 1.0) * c * c
+                } else {
+                    0.0
+                }
+            })
+            .sum();
+        (-state[2] * self.k_s, stiffness)
+    }
+
     /// Static equilibrium along the load axis (y = 0) of the healthy bearing at the initial cage angle, by bisection
     /// on `u = x_s - x_h`: `x_s = -F_b / K_s`, `x_h = (F_b - F_static) / K_h`.
     pub(crate) fn static_equilibrium(&self) -> State {

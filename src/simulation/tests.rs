@@ -77,11 +77,15 @@ fn the_rig_settles_to_the_static_equilibrium_of_the_contact_law() {
 }
 
 #[test]
-fn the_bearing_carries_a_share_of_the_load_like_the_thesis_says() {
-    // Thesis Fig. 35: about 94 N through the bearing for 1000 N on the housing (the rest goes through K_h).
+fn the_bearing_carries_a_share_of_the_load_at_about_the_thesis_stiffness() {
+    // Thesis Fig. 35: about 94 N through the bearing for 1000 N on the housing (the rest goes through K_h), and
+    // eq. 70 gives K_bl = 4.25e7 N/m.
     let params = SimulationParams::paderborn(PaderbornCondition::N15M07F10);
     let sim = params.check().unwrap();
     let (_, x_s) = bisection_equilibrium(&sim.effective().contact, 8, &params.rig, 1000.0, 0.0);
     let bearing_load = -x_s * params.rig.shaft_stiffness_n_per_m;
+    assert!((bearing_load - sim.effective().bearing_load_n).abs() < 1e-3, "{bearing_load} vs {:?}", sim.effective());
     assert!((60.0..200.0).contains(&bearing_load), "bearing load {bearing_load} N");
+    let k = sim.effective().bearing_stiffness_n_per_m;
+    assert!((k - 4.25e7).abs() < 0.15 * 4.25e7, "bearing stiffness {k:.3e} N/m vs K_bl 4.25e7");
 }
