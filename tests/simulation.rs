@@ -369,3 +369,36 @@ fn a_healthy_bearing_is_quiet_but_not_silent() {
     let bpfo = healthy.effective.characteristic_hz.bpfo;
     assert!(rank_of(&p, bpfo, 1.0).unwrap() < 3, "{:?}", &p[..5]);
 }
+
+#[test]
+fn the_step_profile_is_there_for_comparison() {
+    let smooth = simulate(&condition0(Spall::outer_race(SPAN, DepthSpec::Ratio(0.9))));
+    let step = simulate(&condition0(Spall::outer_race(SPAN, DepthSpec::Ratio(0.9)).with_profile(SpallProfile::Step)));
+    assert_ne!(smooth.acceleration_m_s2, step.acceleration_m_s2);
+    let p = peaks(&test_only_envelope_spectrum(&step.acceleration_m_s2), 1.0, 3.0, 1000.0);
+    assert!(near(p[0].0, step.effective.characteristic_hz.bpfo, 1.0), "{:?}", &p[..5]);
+}
+
+#[test]
+fn a_ball_spall_meets_both_races_once_per_spin_turn() {
+    // Meeting only one race would put the line at the spin frequency itself.
+    let rec = simulate(&condition0(Spall::ball(SPAN, DepthSpec::Ratio(0.9))));
+    let hz = rec.effective.characteristic_hz;
+    let p = peaks(&test_only_envelope_spectrum(&rec.acceleration_m_s2), 1.0, 3.0, 1000.0);
+    let two_bsf = rank_of(&p, hz.two_bsf, 1.0).unwrap();
+    assert!(rank_of(&p, hz.bsf, 1.0).is_none_or(|r| r > two_bsf + 5), "{:?}", &p[..12]);
+    let eff = &rec.effective.spalls[0];
+    assert!(eff.depth_inner_contact_m > eff.depth_m, "the inner race contact is the deeper one: {eff:?}");
+}
+
+#[test]
+fn a_diverging_integration_is_an_error_not_garbage() {
+    // A linear contact of 1e14 N/m on a 0.32 kg shaft rings at ~2.8 MHz; one RK4 step per 64 kHz sample cannot follow.
+    let stiff = ReducedContact { stiffness: 1e14, exponent: 1.0, offset_force_n: 0.0, damping_n_s_per_m: 0.0 };
+    let params = condition0(Spall::outer_race(SPAN, DepthSpec::Ratio(0.9)))
+        .contact(ContactLaw::Reduced { params: stiff })
+        .substeps_per_sample(Some(1));
+    let err = params.check().unwrap().run(&mut ChaCha8Rng::seed_from_u64(1)).unwrap_err();
+    assert!(matches!(err, SimulationError::Diverged { .. }), "{err}");
+    assert!(err.to_string().contains("substeps_per_sample"), "{err}");
+}

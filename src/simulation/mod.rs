@@ -17,6 +17,23 @@
 //! Use: [`SimulationParams`] (plain data, serde) -> [`SimulationParams::check`] -> [`Simulation`] ->
 //! [`Simulation::run`] with a seeded RNG (used for cage slip) -> [`SimulatedRecord`]. Noise and mixing with a real
 //! healthy record are pure functions on slices: [`add_white_noise`], [`mix_with_healthy`], [`resample`].
+//!
+//! ```
+//! use rand::SeedableRng;
+//! use spall::simulation::{add_white_noise, DepthSpec, PaderbornCondition, SimulationParams, Spall};
+//!
+//! let sim = SimulationParams::paderborn(PaderbornCondition::N15M07F10)
+//!     .spall(Spall::outer_race(1.8f64.to_radians(), DepthSpec::Ratio(0.9)))
+//!     .duration_s(0.05)
+//!     .check()?;
+//! let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+//! let record = sim.run(&mut rng)?;
+//! assert_eq!(record.acceleration_m_s2.len(), 3200);
+//! assert!((record.effective.characteristic_hz.bpfo - 76.36).abs() < 0.01);
+//! let noisy = add_white_noise(&record.acceleration_m_s2, -5.0, &mut rng)?;
+//! # let _ = noisy;
+//! # Ok::<(), spall::simulation::SimulationError>(())
+//! ```
 
 mod contact;
 mod rig;
