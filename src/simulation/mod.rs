@@ -9,10 +9,16 @@
 //! - The static load presses the housing toward -x, so the shaft bears on the balls around `phi = 0`: the load zone
 //!   is centred at azimuth 0, where thesis eq. 3-4 and Fig. 2 put the most loaded ball (eq. 67 writes `+F_static`
 //!   on an axis whose direction it leaves open). The output is the housing acceleration along x, the load axis.
-//! - The unbalance turns with the shaft from +x at t = 0; the cage starts at `cage_phase_rad`.
+//! - Time 0 is the start of the settling time: then the unbalance points along +x, the cage (ball 0) is at
+//!   `cage_phase_rad`, and inner race and ball spalls are at their `phase_rad`.
 //! - Integration: classic RK4 with a fixed step, a whole number of steps per output sample (see `simulate.rs`
 //!   benches and the step-halving test for the measurements behind the automatic step). The record starts from the
 //!   static equilibrium of the healthy bearing; `settling_s` of response is computed and discarded first.
+//! - Readings where the thesis is loose: the cage slip of eq. A1.21 is a lag (the cage runs slower than rolling),
+//!   a fraction drawn once per shaft revolution, and the ball spin slows with it; a ball spall meets a race while
+//!   the spin angle is within the spall's own span on the ball (eq. 35 compares the spin angle with race-frame
+//!   spans, which would shorten the passage by `de/d_o`); misalignment and looseness follow the force models
+//!   documented on [`Misalignment`] and [`Looseness`].
 //!
 //! Use: [`SimulationParams`] (plain data, serde) -> [`SimulationParams::check`] -> [`Simulation`] ->
 //! [`Simulation::run`] with a seeded RNG (used for cage slip) -> [`SimulatedRecord`]. Noise and mixing with a real
@@ -36,6 +42,7 @@
 //! ```
 
 mod contact;
+mod power;
 mod rig;
 mod signal;
 mod solver;

@@ -2,7 +2,8 @@
 //!
 //! Hot-loop choices (measured by `benches/simulate.rs`): the cage and shaft angles advance by exact rotations per half
 //! step, so each stage costs no sin/cos; the balls' directions come from a precomputed table of `2 pi j / Z`
-//! rotations; `d^e` is `exp(e ln d)` (faster than `powf` here) and only for compressed balls; each spall's angle is
+//! rotations; `K d^e` comes from a table and a short polynomial (`power.rs`; `exp(e ln d)` was 40 % of the profile)
+//! and only for compressed balls; each spall's angle is
 //! reduced once per stage, not once per ball; nothing allocates inside the loop. The rotation recurrences are
 //! re-seeded from `sin_cos` of the exact angles every 64 output samples, so rounding cannot drift.
 
@@ -10,6 +11,7 @@ use std::f64::consts::{PI, TAU};
 
 use rand::Rng;
 
+use super::power::ScaledPower;
 use super::spall::{profile_at, SpallLocation, SpallProfile};
 use super::{EffectiveParams, SimulationError};
 
@@ -59,6 +61,8 @@ pub(crate) struct Model {
     ball_angle: Vec<f64>,
     stiffness: f64,
     exponent: f64,
+    /// `K d^e` by table and polynomial, for the hot loop.
+    power: ScaledPower,
     offset_force: f64,
     damping: f64,
     clearance: f64,
@@ -136,6 +140,7 @@ impl Model {
             ball_angle,
             stiffness: eff.contact.stiffness,
             exponent: eff.contact.exponent,
+            power: ScaledPower::new(eff.contact.stiffness, eff.contact.exponent),
             offset_force: eff.contact.offset_force_n,
             damping: eff.contact.damping_n_s_per_m,
             clearance: eff.radial_clearance_m,
@@ -281,7 +286,7 @@ impl Model {
         (relief, rate)
     }
 
-    /// Time derivative of the state; also returns the housing acceleration along x (the sensor's reading).
+    /// Time derivative of the state; its element 4 is the housing acceleration along x, the sensor's reading.
     #[inline]
     fn derivative(&self, y: &State, st: &Stage) -> State {
         let [xh, yh, xs, ys, vxh, vyh, vxs, vys] = *y;
@@ -302,7 +307,7 @@ impl Model {
             let d = drx * c + dry * s - self.clearance - relief;
             if d > 0.0 {
                 let dv = vrx * c + vry * s + st.cage_rate * (dry * c - drx * s) - relief_rate;
-                let mut q = self.stiffness * (self.exponent * d.ln()).exp() + self.offset_force;
+                let mut q = self.power.eval(d) + self.offset_force;
                 if dv > 0.0 {
                     q += self.damping * dv;
                 }
