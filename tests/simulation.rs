@@ -402,3 +402,43 @@ fn a_diverging_integration_is_an_error_not_garbage() {
     assert!(matches!(err, SimulationError::Diverged { .. }), "{err}");
     assert!(err.to_string().contains("substeps_per_sample"), "{err}");
 }
+
+#[test]
+fn parameters_read_from_toml_as_a_dataset_spec_would_write_them() {
+    let text = r#"
+        shaft_rpm = 1500.0
+        static_load_n = 1000.0
+        duration_s = 0.1
+        sample_rate_hz = 64000.0
+        cage_slip = { min_fraction = 0.01, max_fraction = 0.02 }
+        unbalance = { mass_eccentricity_kg_m = 1e-4 }
+        bearing = { rolling_elements = 8, ball_diameter_m = 0.00675, pitch_diameter_m = 0.02855 }
+        contact = { law = "paderborn_table3", condition = "N15_M07_F10" }
+
+        [[spalls]]
+        location = { outer_race = { position_rad = 0.0 } }
+        span_rad = 0.031415926535897934
+        depth = { ratio = 0.9 }
+
+        [[spalls]]
+        location = { ball = { ball_index = 3, phase_rad = 1.0 } }
+        span_rad = 0.02
+        depth = { metres = 1e-3 }
+        profile = "step"
+    "#;
+    let params: SimulationParams = toml::from_str(text).unwrap();
+    let expected = SimulationParams::paderborn(PaderbornCondition::N15M07F10)
+        .duration_s(0.1)
+        .cage_slip(Some(CageSlip::default()))
+        .unbalance(Some(Unbalance::MassEccentricityKgM(1e-4)))
+        .spall(Spall::outer_race(SPAN, DepthSpec::Ratio(0.9)))
+        .spall(
+            Spall::at(SpallLocation::Ball { ball_index: 3, phase_rad: 1.0 }, 0.02, DepthSpec::Metres(1e-3))
+                .with_profile(SpallProfile::Step),
+        );
+    // The torque is a label the TOML above leaves out.
+    assert_eq!(params, SimulationParams { torque_nm: None, ..expected });
+    assert_eq!(toml::from_str::<SimulationParams>(&toml::to_string(&params).unwrap()).unwrap(), params);
+    let typo = text.replace("span_rad = 0.02", "span_deg = 0.02");
+    assert!(toml::from_str::<SimulationParams>(&typo).unwrap_err().to_string().contains("span_deg"));
+}
