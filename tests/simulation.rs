@@ -289,6 +289,7 @@ fn bad_parameters_are_errors_naming_the_field() {
         (ok.clone().looseness(Some(Looseness { force_n: 1.0, clip: 1.0, phase_rad: 0.0 })), "looseness.clip"),
         (ok.clone().cage_slip(Some(CageSlip { min_fraction: 0.02, max_fraction: 0.01 })), "cage_slip.max_fraction"),
         (ok.clone().duration_s(3000.0), "samples"),
+        (ok.clone().duration_s(600.0).substeps_per_sample(Some(64)), "substeps_per_sample"),
         (
             ok.clone().spall(Spall::at(
                 SpallLocation::Ball { ball_index: 9, phase_rad: 0.0 },

@@ -80,6 +80,11 @@ pub enum SimulationError {
     )]
     TooManySamples { samples: u64, max: u64 },
     #[error(
+        "the run would take {steps} RK4 steps (samples x substeps_per_sample), above the {max} allowed; shorten \
+         duration_s or lower substeps_per_sample"
+    )]
+    TooManySteps { steps: u64, max: u64 },
+    #[error(
         "the integration diverged at t = {time_s} s (step {step_s} s); raise substeps_per_sample or check the rig and \
          contact parameters"
     )]
@@ -103,6 +108,8 @@ impl SimulationError {
 
 /// Most samples one run may produce (settling included): 2^26, 17 minutes at 64 kHz, 512 MiB of f64.
 pub const MAX_SAMPLES: u64 = 1 << 26;
+/// Most RK4 steps one run may take: 2^30, a few minutes of one core, so no parameter set can hang a caller.
+pub const MAX_STEPS: u64 = 1 << 30;
 
 /// Unchecked description of one simulation (linfa style: set fields or use the builder, then `check`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -395,6 +402,10 @@ impl SimulationParams {
                 Simulation::automatic_substeps(sample_period_s, fastest_mode_hz, shortest_passage_s)
             }
         };
+        let steps = total as u64 * u64::from(substeps);
+        if steps > MAX_STEPS {
+            return Err(SimulationError::TooManySteps { steps, max: MAX_STEPS });
+        }
         effective.substeps_per_sample = substeps;
         effective.step_s = sample_period_s / f64::from(substeps);
         Ok(Simulation { sample_rate, effective })
