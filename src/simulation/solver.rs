@@ -24,10 +24,8 @@ pub(crate) type State = [f64; 8];
 
 #[derive(Debug, Clone, Copy)]
 enum SpallKind {
-    /// Azimuth where the spall starts.
-    Outer { start: f64 },
-    /// Azimuth where the spall starts at t = 0 (it then turns with the shaft).
-    Inner { start: f64 },
+    /// Azimuth where the spall starts (at t = 0 for an inner race spall, which then turns with the shaft).
+    Race { start: f64, turns_with_shaft: bool },
     /// `psi_outer = wrap(offset + spin)`; the inner contact is half a turn further.
     Ball { ball: usize, offset: f64, depth_inner: f64 },
 }
@@ -50,6 +48,21 @@ struct Stage {
     spin: f64,
     cage_rate: f64,
     spin_rate: f64,
+}
+
+impl Stage {
+    /// The stage `dt` later: angles advanced at their rates, their cos/sin by the matching rotations `(cos, sin)`.
+    #[inline]
+    fn advanced(&self, dt: f64, shaft_rate: f64, cage_rotation: (f64, f64), shaft_rotation: (f64, f64)) -> Stage {
+        Stage {
+            cage: self.cage + self.cage_rate * dt,
+            cage_cs: rotate(self.cage_cs, cage_rotation),
+            shaft: self.shaft + shaft_rate * dt,
+            shaft_cs: rotate(self.shaft_cs, shaft_rotation),
+            spin: self.spin + self.spin_rate * dt,
+            ..*self
+        }
+    }
 }
 
 #[derive(Debug)]
@@ -122,8 +135,12 @@ impl Model {
             .map(|e| {
                 let span = e.spall.span_rad;
                 let kind = match e.spall.location {
-                    SpallLocation::OuterRace { position_rad } => SpallKind::Outer { start: position_rad - span / 2.0 },
-                    SpallLocation::InnerRace { phase_rad } => SpallKind::Inner { start: phase_rad - span / 2.0 },
+                    SpallLocation::OuterRace { position_rad } => {
+                        SpallKind::Race { start: position_rad - span / 2.0, turns_with_shaft: false }
+                    }
+                    SpallLocation::InnerRace { phase_rad } => {
+                        SpallKind::Race { start: phase_rad - span / 2.0, turns_with_shaft: true }
+                    }
                     SpallLocation::Ball { ball_index, phase_rad } => SpallKind::Ball {
                         ball: ball_index as usize,
                         offset: span / 2.0 - phase_rad,
@@ -234,8 +251,8 @@ impl Model {
     fn spall_bases(&self, st: &Stage, bases: &mut [f64; MAX_SPALLS]) {
         for (base, sp) in bases.iter_mut().zip(&self.spalls) {
             *base = match sp.kind {
-                SpallKind::Outer { start } => wrap(st.cage - start),
-                SpallKind::Inner { start } => wrap(st.cage - start - st.shaft),
+                SpallKind::Race { start, turns_with_shaft: false } => wrap(st.cage - start),
+                SpallKind::Race { start, turns_with_shaft: true } => wrap(st.cage - start - st.shaft),
                 SpallKind::Ball { offset, .. } => wrap(offset + st.spin),
             };
         }
@@ -248,17 +265,14 @@ impl Model {
         let mut rate = 0.0;
         for (sp, &base) in self.spalls.iter().zip(bases) {
             match sp.kind {
-                SpallKind::Outer { .. } | SpallKind::Inner { .. } => {
+                SpallKind::Race { turns_with_shaft, .. } => {
                     let mut psi = base + self.ball_angle[j];
                     if psi >= TAU {
                         psi -= TAU;
                     }
                     if psi < sp.span {
                         let (b, db) = profile_at(sp.profile, psi, sp.span);
-                        let psi_rate = match sp.kind {
-                            SpallKind::Outer { .. } => st.cage_rate,
-                            _ => st.cage_rate - self.shaft_rate,
-                        };
+                        let psi_rate = if turns_with_shaft { st.cage_rate - self.shaft_rate } else { st.cage_rate };
                         relief += sp.depth * b;
                         rate += sp.depth * db * psi_rate;
                     }
@@ -345,16 +359,16 @@ impl Model {
         ]
     }
 
-    /// Integrates `skip + keep` output samples from `state`, pushing the housing x acceleration of the last `keep`
-    /// onto `out`. The state is left at the end of the run.
-    pub(crate) fn integrate_into<R: Rng + ?Sized>(
+    /// Integrates `skip + keep` output samples from `initial`, pushing the housing x acceleration of the last `keep`
+    /// onto `out`; returns the state at the end of the run.
+    pub(crate) fn integrate<R: Rng + ?Sized>(
         &self,
         rng: &mut R,
-        state: &mut State,
+        initial: State,
         skip: usize,
-        keep: usize,
         out: &mut Vec<f64>,
-    ) -> Result<(), SimulationError> {
+        keep: usize,
+    ) -> Result<State, SimulationError> {
         let dt = self.sample_period;
         let h = dt / f64::from(self.substeps);
         let half = 0.5 * h;
@@ -366,7 +380,7 @@ impl Model {
         let mut cage = wrap(self.cage_phase);
         let mut shaft = 0.0_f64;
         let mut spin = 0.0_f64;
-        let mut y = *state;
+        let mut y = initial;
         out.reserve(keep);
         let mut cage_rate = self.cage_rate_nominal;
         let mut spin_rate = self.spin_rate_nominal;
@@ -392,22 +406,8 @@ impl Model {
             }
             let mut st0 = Stage { cage, cage_cs, shaft, shaft_cs, spin, cage_rate, spin_rate };
             for k in 0..self.substeps {
-                let mid = Stage {
-                    cage: st0.cage + cage_rate * half,
-                    cage_cs: rotate(st0.cage_cs, cage_half),
-                    shaft: st0.shaft + self.shaft_rate * half,
-                    shaft_cs: rotate(st0.shaft_cs, shaft_half),
-                    spin: st0.spin + spin_rate * half,
-                    ..st0
-                };
-                let end = Stage {
-                    cage: mid.cage + cage_rate * half,
-                    cage_cs: rotate(mid.cage_cs, cage_half),
-                    shaft: mid.shaft + self.shaft_rate * half,
-                    shaft_cs: rotate(mid.shaft_cs, shaft_half),
-                    spin: mid.spin + spin_rate * half,
-                    ..st0
-                };
+                let mid = st0.advanced(half, self.shaft_rate, cage_half, shaft_half);
+                let end = mid.advanced(half, self.shaft_rate, cage_half, shaft_half);
                 let k1 = self.derivative(&y, &st0);
                 if k == 0 && n >= skip {
                     out.push(k1[4]);
@@ -439,21 +439,6 @@ impl Model {
             shaft = wrap(shaft + self.shaft_rate * dt);
             spin = wrap(spin + spin_rate * dt);
         }
-        *state = y;
-        Ok(())
-    }
-
-    /// Runs `skip` discarded samples then `keep` recorded ones from `initial`.
-    pub(crate) fn integrate<R: Rng + ?Sized>(
-        &self,
-        rng: &mut R,
-        initial: State,
-        skip: usize,
-        out: &mut Vec<f64>,
-        keep: usize,
-    ) -> Result<State, SimulationError> {
-        let mut state = initial;
-        self.integrate_into(rng, &mut state, skip, keep, out)?;
-        Ok(state)
+        Ok(y)
     }
 }
