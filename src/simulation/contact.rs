@@ -115,7 +115,7 @@ impl ReducedContact {
         Self { stiffness: 6.02e9, exponent: 1.48, offset_force_n: 1.83, damping_n_s_per_m: 16.13 }
     }
 
-    /// Static force of one ball compressed by `depth_m` (no damping term).
+    /// Static force of one ball compressed by `compression_m` (no damping term).
     pub fn static_force_n(&self, compression_m: f64) -> f64 {
         if compression_m > 0.0 {
             self.stiffness * compression_m.powf(self.exponent) + self.offset_force_n
