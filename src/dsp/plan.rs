@@ -1,0 +1,150 @@
+//! A thread-safe cache of real-input FFT plans, one forward (real to complex) and one inverse (complex to real) plan
+//! per record length.
+//!
+//! Planning a length costs far more than running it once (twiddle tables, choosing a factorisation; prime lengths go
+//! through Rader or Bluestein), and a service sees the same few record lengths over and over. So plans are made once
+//! per length and shared: the cache is a `Mutex<HashMap<usize, Arc<plan>>>` per direction, behind [`FftPlanCache::global`]
+//! for the whole process. The lock is held only to look a plan up or to insert a new one; the transforms themselves run
+//! outside it, on the caller's buffers, so threads never wait on each other while transforming.
+//!
+//! Only real transforms are cached: the analytic signal of a real record is built from a real forward transform and
+//! real inverse transforms (see [`super::envelope`]), half the work of complex transforms of the same length.
+//!
+//! The cache is bounded: once a direction holds [`FftPlanCache::MAX_LENGTHS`] lengths it is emptied before the next
+//! insertion, so a stream of records of ever-new lengths cannot grow memory without bound. Plans already handed out
+//! stay valid (they are reference counted).
+
+use std::collections::HashMap;
+use std::fmt;
+use std::sync::{Arc, Mutex, OnceLock, PoisonError};
+
+use realfft::{ComplexToReal, RealFftPlanner, RealToComplex};
+
+/// Forward real-to-complex plan: `n` reals to `n / 2 + 1` complex bins, unnormalised.
+pub type RealForward = Arc<dyn RealToComplex<f64>>;
+/// Inverse complex-to-real plan: `n / 2 + 1` bins to `n` reals, unnormalised (the result is `n` times the inverse DFT).
+pub type RealInverse = Arc<dyn ComplexToReal<f64>>;
+
+/// Real FFT plans keyed by length, shared across threads. See the module docs.
+pub struct FftPlanCache {
+    forward: Mutex<HashMap<usize, RealForward>>,
+    inverse: Mutex<HashMap<usize, RealInverse>>,
+}
+
+impl fmt::Debug for FftPlanCache {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.debug_struct("FftPlanCache")
+            .field("forward_lengths", &self.forward_lengths())
+            .field("inverse_lengths", &self.inverse_lengths())
+            .finish()
+    }
+}
+
+impl Default for FftPlanCache {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl FftPlanCache {
+    /// Lengths kept per direction before the cache is emptied.
+    pub const MAX_LENGTHS: usize = 256;
+
+    /// An empty cache. Most callers want [`FftPlanCache::global`]; a private cache is for tests and for callers that
+    /// want their plans freed with the cache.
+    pub fn new() -> Self {
+        Self { forward: Mutex::new(HashMap::new()), inverse: Mutex::new(HashMap::new()) }
+    }
+
+    /// The process-wide cache every envelope computation uses by default.
+    pub fn global() -> &'static FftPlanCache {
+        static GLOBAL: OnceLock<FftPlanCache> = OnceLock::new();
+        GLOBAL.get_or_init(FftPlanCache::new)
+    }
+
+    /// The forward real FFT of length `len`, planned on first use.
+    pub fn real_forward(&self, len: usize) -> RealForward {
+        // A poisoned lock only means another thread panicked while holding it; the map is still a valid map.
+        let mut plans = self.forward.lock().unwrap_or_else(PoisonError::into_inner);
+        if let Some(plan) = plans.get(&len) {
+            return Arc::clone(plan);
+        }
+        if plans.len() >= Self::MAX_LENGTHS {
+            plans.clear();
+        }
+        let plan = RealFftPlanner::<f64>::new().plan_fft_forward(len);
+        plans.insert(len, Arc::clone(&plan));
+        plan
+    }
+
+    /// The inverse real FFT of length `len`, planned on first use.
+    pub fn real_inverse(&self, len: usize) -> RealInverse {
+        let mut plans = self.inverse.lock().unwrap_or_else(PoisonError::into_inner);
+        if let Some(plan) = plans.get(&len) {
+            return Arc::clone(plan);
+        }
+        if plans.len() >= Self::MAX_LENGTHS {
+            plans.clear();
+        }
+        let plan = RealFftPlanner::<f64>::new().plan_fft_inverse(len);
+        plans.insert(len, Arc::clone(&plan));
+        plan
+    }
+
+    /// Number of lengths with a cached forward plan.
+    pub fn forward_lengths(&self) -> usize {
+        self.forward.lock().unwrap_or_else(PoisonError::into_inner).len()
+    }
+
+    /// Number of lengths with a cached inverse plan.
+    pub fn inverse_lengths(&self) -> usize {
+        self.inverse.lock().unwrap_or_else(PoisonError::into_inner).len()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn same_length_gives_the_same_plan() {
+        let cache = FftPlanCache::new();
+        let a = cache.real_forward(1009);
+        let b = cache.real_forward(1009);
+        assert!(Arc::ptr_eq(&a, &b));
+        assert_eq!(a.len(), 1009);
+        let c = cache.real_forward(1000);
+        assert!(!Arc::ptr_eq(&a, &c));
+        let i1 = cache.real_inverse(1000);
+        let i2 = cache.real_inverse(1000);
+        assert!(Arc::ptr_eq(&i1, &i2));
+        assert_eq!((cache.forward_lengths(), cache.inverse_lengths()), (2, 1));
+    }
+
+    #[test]
+    fn cache_is_bounded_and_old_plans_stay_usable() {
+        let cache = FftPlanCache::new();
+        let first = cache.real_forward(1);
+        for len in 2..=FftPlanCache::MAX_LENGTHS + 1 {
+            cache.real_forward(len);
+        }
+        assert_eq!(cache.forward_lengths(), 1, "the cache should have been emptied once full");
+        let mut input = vec![3.0];
+        let mut output = first.make_output_vec();
+        first.process(&mut input, &mut output).unwrap();
+        assert_eq!(output[0].re, 3.0);
+    }
+
+    #[test]
+    fn plans_are_shared_across_threads() {
+        let cache = FftPlanCache::new();
+        let plans: Vec<RealForward> = std::thread::scope(|scope| {
+            let handles: Vec<_> = (0..4).map(|_| scope.spawn(|| cache.real_forward(4096))).collect();
+            handles.into_iter().map(|h| h.join().unwrap()).collect()
+        });
+        for plan in &plans[1..] {
+            assert!(Arc::ptr_eq(&plans[0], plan), "threads got different plans for one length");
+        }
+        assert_eq!(cache.forward_lengths(), 1);
+    }
+}
