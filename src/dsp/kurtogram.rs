@@ -8,21 +8,23 @@
 //! - ternary level `k + log2(3) - 1` (about `k + 0.585`, for `k` in `1..max_level`): each band of level `k` split
 //!   in three, `3 2^k` bands, `bw = fs / (3 2^(k+1))`.
 //!
-//! Filter bank: every band signal is complex and occupies the positive half `[0, rate / 2]` of its own sample rate.
-//! A node is split in two by complex band-pass FIR filters (a Hamming-windowed sinc low-pass of half-width
-//! `rate / 8`, [`BINARY_TAPS`] taps, modulated to `rate / 8` and `3 rate / 8`) and decimated by 2; the upper child
-//! is multiplied by `(-1)^j` so it too lies in `[0, rate / 2]` again. Ternary splits use a low-pass of half-width
-//! `rate / 12` ([`TERNARY_TAPS`] taps) modulated to `rate / 12`, `3 rate / 12` and `5 rate / 12`, decimated by 3.
+//! Filter bank: every band signal is complex, its nominal band on `[0, rate / 2]` of its own sample rate. A node is
+//! split in two by complex band-pass FIR filters (a Hamming-windowed sinc low-pass, [`BINARY_TAPS`] taps, modulated
+//! to `rate / 8` and `3 rate / 8`) and decimated by 2; the upper child is multiplied by `(-1)^j` so its band lies on
+//! `[0, rate / 2]` again. Ternary splits use a [`TERNARY_TAPS`]-tap low-pass modulated to `rate / 12`, `3 rate / 12`
+//! and `5 rate / 12`, decimated by 3. The pass bands are wider than the nominal bands (see [`PASS_BAND_SPAN`]), so
+//! neighbouring bands overlap: the kurtogram ranks bands, it is not a perfect-reconstruction bank.
 //! Filtering is in "valid" mode (no output that reaches before the start of the input), so no start-up transient
 //! enters a kurtosis.
 //!
 //! Kurtosis of a band signal `y` is the excess kurtosis `E|y - ȳ|^4 / (E|y - ȳ|^2)^2 - 2` of a complex signal (0
-//! for circular Gaussian noise); level 0 is the real mean-removed record, `E x^4 / (E x^2)^2 - 3`. A band with no
-//! energy has kurtosis 0. The record's mean is removed first.
+//! for circular Gaussian noise); level 0 is the analytic signal of the whole band, so all rows use that one estimator.
+//! A band with no energy has kurtosis 0. The record's mean is removed first.
 
 use num_complex::Complex64;
 use serde::{Deserialize, Serialize};
 
+use super::envelope::EnvelopeWorkspace;
 use super::DspError;
 use crate::domain::SampleRate;
 
@@ -30,6 +32,11 @@ use crate::domain::SampleRate;
 pub const BINARY_TAPS: usize = 33;
 /// Taps of the ternary split filters: the pass band is 2/3 as wide, so the filter is 3/2 as long.
 pub const TERNARY_TAPS: usize = 49;
+/// Width of each split filter's pass band (-6 dB to -6 dB) as a fraction of the decimated rate. Above the nominal
+/// 1/2, so a component at a band edge (3 kHz at 12 kHz is an edge at every level) passes both neighbours at nearly
+/// full gain instead of being halved between them; below 1, so no part of a band aliases onto itself when decimated.
+/// Antoni's 2007 filters use the same proportion.
+pub const PASS_BAND_SPAN: f64 = 0.8;
 /// Fewest samples a band signal of the deepest level may have: fewer make the kurtosis estimate too noisy to rank
 /// bands by (its spread on Gaussian noise is roughly `sqrt(8 / m)` for `m` samples).
 pub const MIN_BAND_SAMPLES: usize = 64;
@@ -71,8 +78,8 @@ impl KurtogramParams {
                 value: self.max_level,
             });
         }
-        let binary = low_pass(BINARY_TAPS, 1.0 / 8.0);
-        let ternary = low_pass(TERNARY_TAPS, 1.0 / 12.0);
+        let binary = low_pass(BINARY_TAPS, PASS_BAND_SPAN / 4.0);
+        let ternary = low_pass(TERNARY_TAPS, PASS_BAND_SPAN / 6.0);
         Ok(CheckedKurtogram {
             max_level: self.max_level,
             binary: [modulate(&binary, 1.0 / 8.0), modulate(&binary, 3.0 / 8.0)],
@@ -183,8 +190,13 @@ impl CheckedKurtogram {
         let mean = samples.iter().sum::<f64>() / samples.len() as f64;
         let centred: Vec<f64> = samples.iter().map(|x| x - mean).collect();
 
+        // Level 0 is the whole band's complex envelope (the analytic signal), so that every row is the same estimator
+        // on a complex band signal; the real record's kurtosis would be 1.5 times larger for the same impulses and
+        // make the whole band win by construction.
+        let whole_band = EnvelopeWorkspace::new().analytic_signal(&centred)?;
         let mut levels =
-            vec![KurtogramLevel { level: 0.0, bandwidth_hz: fs / 2.0, kurtosis: vec![real_kurtosis(&centred)] }];
+            vec![KurtogramLevel { level: 0.0, bandwidth_hz: fs / 2.0, kurtosis: vec![complex_kurtosis(&whole_band)] }];
+        drop(whole_band);
         let mut nodes: Vec<Vec<Complex64>> = vec![centred.iter().map(|&x| Complex64::new(x, 0.0)).collect()];
         drop(centred);
         let mut band = Vec::new();
@@ -314,23 +326,6 @@ fn complex_kurtosis(y: &[Complex64]) -> f64 {
     }
 }
 
-fn real_kurtosis(x: &[f64]) -> f64 {
-    let m = x.len() as f64;
-    let (mut m2, mut m4) = (0.0, 0.0);
-    for &v in x {
-        let p = v * v;
-        m2 += p;
-        m4 += p * p;
-    }
-    m2 /= m;
-    m4 /= m;
-    if m2 == 0.0 {
-        0.0
-    } else {
-        m4 / (m2 * m2) - 3.0
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -355,34 +350,35 @@ mod tests {
     }
 
     #[test]
-    fn split_filters_pass_their_own_band() {
-        // A complex tone at the centre of each band comes through its own filter at unit gain and is strongly
-        // attenuated by the other filters of the split.
+    fn split_filters_pass_their_band_and_stop_the_rest() {
+        // Gain of each split filter for complex tones (valid-mode output of a tone is the tone times |H(f)|): flat
+        // over its nominal band, edges included, and below 1 % once past its pass band plus the window's transition.
         let checked = KurtogramParams::default().check().unwrap();
-        let tone = |f: f64| -> Vec<Complex64> {
-            (0..400).map(|t| Complex64::from_polar(1.0, std::f64::consts::TAU * f * t as f64)).collect()
-        };
-        let gain = |x: &[Complex64], h: &[Complex64]| {
+        let gain = |h: &[Complex64], f: f64| {
+            let x: Vec<Complex64> =
+                (0..400).map(|t| Complex64::from_polar(1.0, std::f64::consts::TAU * f * t as f64)).collect();
             let mut y = Vec::new();
-            filter_decimate(x, h, 1, &mut y);
+            filter_decimate(&x, h, 1, &mut y);
             y.iter().map(|v| v.norm()).sum::<f64>() / y.len() as f64
         };
-        let binary_centres = [1.0 / 8.0, 3.0 / 8.0];
-        for (i, &f) in binary_centres.iter().enumerate() {
-            let x = tone(f);
-            assert!((gain(&x, &checked.binary[i]) - 1.0).abs() < 1e-2, "binary filter {i} at its centre");
-            assert!(gain(&x, &checked.binary[1 - i]) < 1e-2, "binary filter {} leaks at {f}", 1 - i);
-            assert!(gain(&tone(-f), &checked.binary[i]) < 1e-2, "binary filter {i} passes negative {f}");
-        }
-        for (i, f) in [1.0 / 12.0, 3.0 / 12.0, 5.0 / 12.0].into_iter().enumerate() {
-            let x = tone(f);
-            for (j, filter) in checked.ternary.iter().enumerate() {
-                let g = gain(&x, filter);
-                if i == j {
-                    assert!((g - 1.0).abs() < 1e-2, "ternary filter {j} at its centre: gain {g}");
-                } else {
-                    assert!(g < 1e-2, "ternary filter {j} leaks {g} at {f}");
-                }
+        let binary =
+            checked.binary.iter().zip([1.0 / 8.0, 3.0 / 8.0]).map(|(h, c)| (h, c, 1.0 / 8.0, PASS_BAND_SPAN / 4.0));
+        let ternary = checked
+            .ternary
+            .iter()
+            .zip([1.0 / 12.0, 3.0 / 12.0, 5.0 / 12.0])
+            .map(|(h, c)| (h, c, 1.0 / 12.0, PASS_BAND_SPAN / 6.0));
+        for (h, centre, nominal_half, pass_half) in binary.chain(ternary) {
+            for step in 0..=20 {
+                let f = centre + nominal_half * (step as f64 / 10.0 - 1.0);
+                let g = gain(h, f);
+                assert!((g - 1.0).abs() < 1e-2, "filter centred at {centre}: gain {g} at {f} inside its band");
+            }
+            let stop_from = pass_half + 0.06;
+            for step in 0..=20 {
+                let f = centre + stop_from + (1.0 - 2.0 * stop_from) * step as f64 / 20.0;
+                let g = gain(h, f);
+                assert!(g < 1e-2, "filter centred at {centre}: gain {g} at {f} in its stop band");
             }
         }
     }
