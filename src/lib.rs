@@ -12,7 +12,7 @@
 //!
 //! - [`domain`]: `SampleRate`, `ShaftSpeed`, `FaultLabel`, the values every module shares.
 //! - [`bearing`]: `BearingGeometry`, presets, characteristic frequencies (FTF, BPFO, BPFI, BSF, 2 x BSF).
-//! - [`dsp`]: FFT plan cache, analytic signal, envelope spectrum in shaft orders, band selection.
+//! - [`dsp`]: FFT plan cache, analytic signal, envelope spectrum in shaft orders, band selection (band-pass, fast kurtogram).
 //! - [`features`]: the order-band max encoder of thesis eq. 60-64.
 //! - [`formats`]: `.mat` (level 5), Paderborn and CWRU layouts, WAV, CSV, `.npy`, the dataset manifest.
 //! - [`cli`]: the `spall` command line, a thin layer over the modules above.

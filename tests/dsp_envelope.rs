@@ -317,3 +317,31 @@ fn plan_cache_serves_several_threads() {
         }
     });
 }
+
+#[test]
+fn any_finite_scale_gives_the_same_spectrum() {
+    // Records in any unit, from 1e-300 to 1e300, give the same normalised spectrum and amplitudes that scale with
+    // the record: nothing overflows or underflows on the way.
+    let x = am_carrier(2_000, 8_000.0, 1_500.0, 45.0, 0.3, 21);
+    let reference = envelope_spectrum(&x, rate(8_000.0), shaft(1800.0), &BandSelection::WholeBand).unwrap();
+    let band = BandSelection::BandPass { low_hz: 1_000.0, high_hz: 2_000.0 };
+    let reference_band = envelope_spectrum(&x, rate(8_000.0), shaft(1800.0), &band).unwrap();
+    for factor in [1e-300, 3.7e-150, 2f64.powi(600), 1e300] {
+        let scaled: Vec<f64> = x.iter().map(|v| v * factor).collect();
+        for (selection, expected) in [(BandSelection::WholeBand, &reference), (band, &reference_band)] {
+            let spectrum = envelope_spectrum(&scaled, rate(8_000.0), shaft(1800.0), &selection).unwrap();
+            let expected_amplitude: Vec<f64> = expected.amplitude.iter().map(|a| a * factor).collect();
+            assert_close(&format!("amplitude x {factor:e}"), x.len(), &spectrum.amplitude, &expected_amplitude, 1e-12);
+            assert_close(
+                &format!("normalised x {factor:e}"),
+                x.len(),
+                &spectrum.normalised,
+                &expected.normalised,
+                1e-12,
+            );
+        }
+        let env = envelope(&scaled).unwrap();
+        let expected_env: Vec<f64> = envelope(&x).unwrap().iter().map(|e| e * factor).collect();
+        assert_close(&format!("envelope x {factor:e}"), x.len(), &env, &expected_env, 1e-12);
+    }
+}

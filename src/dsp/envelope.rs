@@ -17,6 +17,7 @@
 //! An [`EnvelopeWorkspace`] keeps the plans and buffers of the last length it saw; reuse one per thread to make repeated
 //! envelope spectra of equal-length records allocation-free apart from the returned vectors.
 
+use std::cell::RefCell;
 use std::fmt;
 use std::ops::RangeInclusive;
 
@@ -47,25 +48,45 @@ pub enum BandSelection {
 
 /// Envelope spectrum of `samples` (mean removed first) with the given band selection. See the module docs.
 ///
-/// Uses a fresh [`EnvelopeWorkspace`] (plans come from the global cache); keep a workspace per thread instead when
-/// computing many spectra.
+/// Runs on this thread's [`EnvelopeWorkspace`] (see [`with_thread_workspace`]).
 pub fn envelope_spectrum(
     samples: &[f64],
     sample_rate: SampleRate,
     shaft: ShaftSpeed,
     band: &BandSelection,
 ) -> Result<EnvelopeSpectrum, DspError> {
-    EnvelopeWorkspace::new().envelope_spectrum(samples, sample_rate, shaft, band)
+    with_thread_workspace(samples.len(), |workspace| workspace.envelope_spectrum(samples, sample_rate, shaft, band))
 }
 
 /// Analytic signal of `samples` as given (no mean removal), equal to `scipy.signal.hilbert(samples)`.
 pub fn analytic_signal(samples: &[f64]) -> Result<Vec<Complex64>, DspError> {
-    EnvelopeWorkspace::new().analytic_signal(samples)
+    with_thread_workspace(samples.len(), |workspace| workspace.analytic_signal(samples))
 }
 
 /// Envelope `|analytic_signal(samples)|` of `samples` as given (no mean removal).
 pub fn envelope(samples: &[f64]) -> Result<Vec<f64>, DspError> {
-    EnvelopeWorkspace::new().envelope(samples)
+    with_thread_workspace(samples.len(), |workspace| workspace.envelope(samples))
+}
+
+/// Longest record whose buffers the per-thread workspace keeps between calls (about 40 bytes a sample, so 40 MiB);
+/// longer records get a workspace of their own that is freed on return.
+pub const THREAD_WORKSPACE_MAX_SAMPLES: usize = 1 << 20;
+
+thread_local! {
+    static THREAD_WORKSPACE: RefCell<EnvelopeWorkspace> = RefCell::new(EnvelopeWorkspace::new());
+}
+
+/// Runs `f` on this thread's workspace, so repeated calls on records of one length reuse plans and buffers instead
+/// of allocating and zeroing them each time (that costs about as much as one of the FFTs). Records longer than
+/// [`THREAD_WORKSPACE_MAX_SAMPLES`], and nested calls, get a fresh workspace.
+pub fn with_thread_workspace<T>(samples: usize, f: impl FnOnce(&mut EnvelopeWorkspace) -> T) -> T {
+    if samples > THREAD_WORKSPACE_MAX_SAMPLES {
+        return f(&mut EnvelopeWorkspace::new());
+    }
+    THREAD_WORKSPACE.with(|cell| match cell.try_borrow_mut() {
+        Ok(mut workspace) => f(&mut workspace),
+        Err(_) => f(&mut EnvelopeWorkspace::new()),
+    })
 }
 
 /// Plans and scratch buffers for one record length, reused while the length stays the same.
@@ -149,19 +170,19 @@ impl EnvelopeWorkspace {
 
     /// Analytic signal of `samples` as given; see [`analytic_signal`].
     pub fn analytic_signal(&mut self, samples: &[f64]) -> Result<Vec<Complex64>, DspError> {
-        check_finite(samples)?;
-        let n = samples.len();
-        self.real_part_and_hilbert(samples, 0.0, None)?;
-        let scale = 1.0 / n as f64;
-        Ok(samples.iter().zip(&self.real).map(|(&x, &h)| Complex64::new(x, h * scale)).collect())
+        let scale = power_of_two_scale(check_finite(samples)?.max_abs);
+        self.real_part_and_hilbert(samples, 1.0 / scale, 0.0, None)?;
+        let to_output = scale / samples.len() as f64;
+        Ok(samples.iter().zip(&self.real).map(|(&x, &h)| Complex64::new(x, h * to_output)).collect())
     }
 
     /// Envelope of `samples` as given; see [`envelope`].
     pub fn envelope(&mut self, samples: &[f64]) -> Result<Vec<f64>, DspError> {
-        check_finite(samples)?;
-        self.real_part_and_hilbert(samples, 0.0, None)?;
-        let scale = 1.0 / samples.len() as f64;
-        Ok(samples.iter().zip(&self.real).map(|(&x, &h)| x.hypot(h * scale)).collect())
+        let scale = power_of_two_scale(check_finite(samples)?.max_abs);
+        let inverse_scale = 1.0 / scale;
+        self.real_part_and_hilbert(samples, inverse_scale, 0.0, None)?;
+        let per_n = 1.0 / samples.len() as f64;
+        Ok(samples.iter().zip(&self.real).map(|(&x, &h)| magnitude(x * inverse_scale, h * per_n) * scale).collect())
     }
 
     /// Envelope spectrum of `samples`; see [`envelope_spectrum`].
@@ -172,7 +193,9 @@ impl EnvelopeWorkspace {
         shaft: ShaftSpeed,
         band: &BandSelection,
     ) -> Result<EnvelopeSpectrum, DspError> {
-        check_record(samples)?;
+        let scan = check_record(samples)?;
+        let scale = power_of_two_scale(scan.max_abs);
+        let inverse_scale = 1.0 / scale;
         let n = samples.len();
         let bin_hz = sample_rate.hz() / n as f64;
         let (bins, demodulation) = match *band {
@@ -200,39 +223,32 @@ impl EnvelopeWorkspace {
             }
         };
 
-        let mean = mean(samples);
-        let real_part = self.real_part_and_hilbert(samples, mean, bins)?;
+        let scaled_mean = scan.scaled_sum(samples, inverse_scale) / n as f64;
+        let real_part = self.real_part_and_hilbert(samples, inverse_scale, scaled_mean, bins)?;
         let (forward, _) = self.prepare(n);
-        let scale = 1.0 / n as f64;
+        let per_n = 1.0 / n as f64;
 
         // Envelope into `real`, in place over the Hilbert transform it is made from.
-        let mut envelope_sum = 0.0;
         match real_part {
             RealPart::Input { offset } => {
                 for (h, &x) in self.real.iter_mut().zip(samples) {
-                    *h = (x - offset).hypot(*h * scale);
-                    envelope_sum += *h;
+                    *h = magnitude(x * inverse_scale - offset, *h * per_n);
                 }
             }
             RealPart::BandPassed => {
                 for (h, &x) in self.real.iter_mut().zip(&self.band_real) {
-                    *h = x.hypot(*h) * scale;
-                    envelope_sum += *h;
+                    *h = magnitude(x, *h) * per_n;
                 }
             }
         }
-        let envelope_mean = envelope_sum / n as f64;
+        let envelope_mean = sum(&self.real) / n as f64;
         self.real.iter_mut().for_each(|e| *e -= envelope_mean);
         forward.process_with_scratch(&mut self.real, &mut self.spectrum, &mut self.scratch).map_err(fft_error)?;
 
-        let mut amplitude = Vec::with_capacity(self.spectrum.len());
-        let (mut min, mut max) = (f64::INFINITY, 0.0_f64);
-        for bin in &self.spectrum {
-            let a = bin.norm() * scale;
-            min = min.min(a);
-            max = max.max(a);
-            amplitude.push(a);
-        }
+        // `scale` is a power of two, so `scale / n` rounds exactly as `1 / n` does.
+        let to_output = scale * per_n;
+        let amplitude: Vec<f64> = self.spectrum.iter().map(|bin| magnitude(bin.re, bin.im) * to_output).collect();
+        let (min, max) = min_max(&amplitude);
         if max == 0.0 {
             return Err(DspError::FlatEnvelope);
         }
@@ -246,18 +262,20 @@ impl EnvelopeWorkspace {
         })
     }
 
-    /// Leaves `n` times the Hilbert transform of `samples - offset` (band-passed to `bins` if given) in `self.real`,
-    /// and, for a band-pass, `n` times the band-passed record in `self.band_real`. Says where the real part is.
+    /// Leaves `n` times the Hilbert transform of `samples * inverse_scale - offset` (band-passed to `bins` if
+    /// given) in `self.real`, and, for a band-pass, `n` times the band-passed record in `self.band_real`. Says where
+    /// the real part is.
     fn real_part_and_hilbert(
         &mut self,
         samples: &[f64],
+        inverse_scale: f64,
         offset: f64,
         bins: Option<RangeInclusive<usize>>,
     ) -> Result<RealPart, DspError> {
         let n = samples.len();
         let (forward, inverse) = self.prepare(n);
         for (r, &x) in self.real.iter_mut().zip(samples) {
-            *r = x - offset;
+            *r = x * inverse_scale - offset;
         }
         forward.process_with_scratch(&mut self.real, &mut self.spectrum, &mut self.scratch).map_err(fft_error)?;
 
@@ -307,23 +325,108 @@ fn fft_error(err: realfft::FftError) -> DspError {
     DspError::Fft { detail: err.to_string() }
 }
 
-fn mean(samples: &[f64]) -> f64 {
-    samples.iter().sum::<f64>() / samples.len() as f64
+/// `sqrt(re^2 + im^2)` without `hypot`'s overflow guards, which cost more than the FFTs here; safe because every
+/// value it sees comes from a record divided by [`power_of_two_scale`] (magnitudes near 1, times at most `n`).
+#[inline]
+fn magnitude(re: f64, im: f64) -> f64 {
+    (re * re + im * im).sqrt()
 }
 
-fn check_finite(samples: &[f64]) -> Result<(), DspError> {
+/// The power of two at or just below `max_abs` (1 for an all-zero record). Dividing a record by it changes only
+/// exponents, so every result is the one an unscaled computation would give, times the scale, bit for bit; and it
+/// keeps squares of samples far from overflow and underflow whatever the record's units.
+fn power_of_two_scale(max_abs: f64) -> f64 {
+    if max_abs == 0.0 {
+        return 1.0;
+    }
+    let exponent = (max_abs.log2().floor() as i32).clamp(f64::MIN_EXP - 1, f64::MAX_EXP - 1);
+    f64::from_bits(((exponent + 1023) as u64) << 52)
+}
+
+/// Accumulator lanes for reductions: independent partial results let the compiler vectorise a sum or a max that a
+/// single running value would serialise on the adder's latency.
+const LANES: usize = 8;
+
+fn sum(values: &[f64]) -> f64 {
+    let mut lanes = [0.0; LANES];
+    let chunks = values.chunks_exact(LANES);
+    let tail: f64 = chunks.remainder().iter().sum();
+    for chunk in chunks {
+        for (lane, &v) in lanes.iter_mut().zip(chunk) {
+            *lane += v;
+        }
+    }
+    lanes.iter().sum::<f64>() + tail
+}
+
+fn min_max(values: &[f64]) -> (f64, f64) {
+    let mut min = [f64::INFINITY; LANES];
+    let mut max = [f64::NEG_INFINITY; LANES];
+    let chunks = values.chunks_exact(LANES);
+    let tail = chunks.remainder();
+    for chunk in chunks {
+        for ((lo, hi), &v) in min.iter_mut().zip(max.iter_mut()).zip(chunk) {
+            // Comparisons rather than `f64::min`/`max` (no NaN reaches here), so this compiles to packed min/max.
+            *lo = if v < *lo { v } else { *lo };
+            *hi = if v > *hi { v } else { *hi };
+        }
+    }
+    let fold = |init: f64, f: fn(f64, f64) -> f64, lanes: &[f64]| lanes.iter().chain(tail).fold(init, |a, &b| f(a, b));
+    (fold(f64::INFINITY, f64::min, &min), fold(f64::NEG_INFINITY, f64::max, &max))
+}
+
+/// What one pass over a finite record learns: its largest magnitude and its sum.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct RecordScan {
+    pub(crate) max_abs: f64,
+    /// Sum of the samples; infinite only when the record is near the largest finite values.
+    sum: f64,
+}
+
+impl RecordScan {
+    /// Sum of `samples * inverse_scale`: the scan's sum scaled (exact for a power of two) unless that overflowed.
+    fn scaled_sum(&self, samples: &[f64], inverse_scale: f64) -> f64 {
+        if self.sum.is_finite() {
+            self.sum * inverse_scale
+        } else {
+            samples.iter().map(|x| x * inverse_scale).sum()
+        }
+    }
+}
+
+/// Non-empty and finite, in one vectorisable pass: a NaN or an infinity anywhere makes the sum non-finite, so the
+/// samples are searched for the bad one only then (a sum of finite samples near `f64::MAX` can overflow too; the
+/// search then finds nothing and the record is accepted).
+fn check_finite(samples: &[f64]) -> Result<RecordScan, DspError> {
     if samples.is_empty() {
         return Err(DspError::EmptyRecord);
     }
-    match samples.iter().position(|x| !x.is_finite()) {
-        Some(index) => Err(DspError::NonFiniteSample { index, value: samples[index] }),
-        None => Ok(()),
+    let mut max_abs = [0.0_f64; LANES];
+    let mut sums = [0.0_f64; LANES];
+    let chunks = samples.chunks_exact(LANES);
+    let tail = chunks.remainder();
+    for chunk in chunks {
+        for ((m, s), &v) in max_abs.iter_mut().zip(sums.iter_mut()).zip(chunk) {
+            let a = v.abs();
+            // A plain comparison rather than `f64::max`, whose NaN rules cost extra instructions; NaN is caught
+            // through the sum.
+            *m = if a > *m { a } else { *m };
+            *s += v;
+        }
     }
+    let sum = sums.iter().sum::<f64>() + tail.iter().sum::<f64>();
+    if !sum.is_finite() {
+        if let Some(index) = samples.iter().position(|v| !v.is_finite()) {
+            return Err(DspError::NonFiniteSample { index, value: samples[index] });
+        }
+    }
+    let max_abs = max_abs.iter().chain(tail).fold(0.0_f64, |a, &b| a.max(b.abs()));
+    Ok(RecordScan { max_abs, sum })
 }
 
 /// A record an envelope spectrum can be made of: long enough, finite, not constant.
-pub(crate) fn check_record(samples: &[f64]) -> Result<(), DspError> {
-    check_finite(samples)?;
+pub(crate) fn check_record(samples: &[f64]) -> Result<RecordScan, DspError> {
+    let scan = check_finite(samples)?;
     if samples.len() < MIN_RECORD_SAMPLES {
         return Err(DspError::TooFewSamples { samples: samples.len(), min_samples: MIN_RECORD_SAMPLES });
     }
@@ -331,7 +434,7 @@ pub(crate) fn check_record(samples: &[f64]) -> Result<(), DspError> {
     if samples.iter().all(|&x| x == first) {
         return Err(DspError::ConstantRecord { value: first });
     }
-    Ok(())
+    Ok(scan)
 }
 
 fn check_band(low_hz: f64, high_hz: f64, sample_rate: SampleRate) -> Result<(), DspError> {
@@ -460,6 +563,51 @@ mod tests {
         assert!(matches!(check_band(f64::NAN, 100.0, rate), Err(DspError::BandOutsideNyquist { .. })));
         assert_eq!(check_band(200.0, 100.0, rate), Err(DspError::BandInverted { low_hz: 200.0, high_hz: 100.0 }));
         assert_eq!(check_band(100.0, 100.0, rate), Err(DspError::BandInverted { low_hz: 100.0, high_hz: 100.0 }));
+    }
+
+    #[test]
+    fn one_pass_scan_finds_the_first_bad_sample_and_the_extremes() {
+        for n in [1, 7, 8, 9, 35, 64] {
+            let x = seeded_record(n, 3);
+            let scan = check_finite(&x).unwrap();
+            assert_eq!(scan.max_abs, x.iter().fold(0.0_f64, |m, v| m.max(v.abs())), "n = {n}");
+            assert!((scan.sum - x.iter().sum::<f64>()).abs() < 1e-12, "n = {n}");
+            assert!((sum(&x) - x.iter().sum::<f64>()).abs() < 1e-12, "n = {n}");
+            let (lo, hi) = min_max(&x);
+            assert_eq!(lo, x.iter().cloned().fold(f64::INFINITY, f64::min), "n = {n}");
+            assert_eq!(hi, x.iter().cloned().fold(f64::NEG_INFINITY, f64::max), "n = {n}");
+            for bad_index in [0, n / 2, n - 1] {
+                let mut y = x.clone();
+                y[bad_index] = f64::NAN;
+                if bad_index + 1 < n {
+                    y[n - 1] = f64::INFINITY;
+                }
+                let err = check_finite(&y).unwrap_err();
+                assert!(matches!(err, DspError::NonFiniteSample { index, .. } if index == bad_index), "n = {n}: {err}");
+            }
+        }
+    }
+
+    #[test]
+    fn power_of_two_scale_brackets_the_largest_magnitude() {
+        for max_abs in [1e-310, 1e-300, 0.3, 1.0, 1.5, 2.0, 1e300, f64::MAX] {
+            let scale = power_of_two_scale(max_abs);
+            assert_eq!(scale.log2().fract(), 0.0, "{max_abs}: {scale} is not a power of two");
+            let ratio = max_abs / scale;
+            assert!(max_abs < f64::MIN_POSITIVE || (0.5..=2.0).contains(&ratio), "{max_abs} / {scale} = {ratio}");
+        }
+        assert_eq!(power_of_two_scale(0.0), 1.0);
+    }
+
+    #[test]
+    fn nested_free_calls_do_not_share_the_thread_workspace() {
+        let x = seeded_record(100, 5);
+        let inner = with_thread_workspace(x.len(), |outer| {
+            let nested = envelope(&x).unwrap();
+            assert_eq!(outer.envelope(&x).unwrap(), nested);
+            nested
+        });
+        assert_eq!(inner, envelope(&x).unwrap());
     }
 
     #[test]

@@ -24,7 +24,7 @@
 use num_complex::Complex64;
 use serde::{Deserialize, Serialize};
 
-use super::envelope::EnvelopeWorkspace;
+use super::envelope::analytic_signal;
 use super::DspError;
 use crate::domain::SampleRate;
 
@@ -193,7 +193,7 @@ impl CheckedKurtogram {
         // Level 0 is the whole band's complex envelope (the analytic signal), so that every row is the same estimator
         // on a complex band signal; the real record's kurtosis would be 1.5 times larger for the same impulses and
         // make the whole band win by construction.
-        let whole_band = EnvelopeWorkspace::new().analytic_signal(&centred)?;
+        let whole_band = analytic_signal(&centred)?;
         let mut levels =
             vec![KurtogramLevel { level: 0.0, bandwidth_hz: fs / 2.0, kurtosis: vec![complex_kurtosis(&whole_band)] }];
         drop(whole_band);

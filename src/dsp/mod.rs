@@ -17,7 +17,8 @@ pub mod kurtogram;
 pub mod plan;
 
 pub use envelope::{
-    analytic_signal, envelope, envelope_spectrum, BandSelection, EnvelopeWorkspace, MIN_RECORD_SAMPLES,
+    analytic_signal, envelope, envelope_spectrum, with_thread_workspace, BandSelection, EnvelopeWorkspace,
+    MIN_RECORD_SAMPLES, THREAD_WORKSPACE_MAX_SAMPLES,
 };
 pub use kurtogram::{
     fast_kurtogram, CheckedKurtogram, Kurtogram, KurtogramBand, KurtogramLevel, KurtogramParams, KurtogramPeak,
