@@ -103,3 +103,23 @@ fn auto_band_reveals_the_impact_rate() {
     let strongest = (1..below_100_hz).max_by(|&a, &b| auto.amplitude[a].total_cmp(&auto.amplitude[b])).unwrap();
     assert_eq!(auto.frequency_hz(strongest), IMPACT_RATE_HZ, "{band:?}");
 }
+
+#[test]
+fn kurtogram_does_not_depend_on_the_record_units() {
+    let x = impacts_in_noise(24_000, NOISE_STD, 11);
+    let reference = fast_kurtogram(&x, rate(), &KurtogramParams::default()).unwrap();
+    for factor in [1e-200, 1e-3, 1e200] {
+        let scaled: Vec<f64> = x.iter().map(|v| v * factor).collect();
+        let kurtogram = fast_kurtogram(&scaled, rate(), &KurtogramParams::default()).unwrap();
+        assert_eq!(
+            (kurtogram.best.level, kurtogram.best.centre_hz, kurtogram.best.bandwidth_hz),
+            (reference.best.level, reference.best.centre_hz, reference.best.bandwidth_hz),
+            "x {factor:e}"
+        );
+        for (row, reference_row) in kurtogram.levels.iter().zip(&reference.levels) {
+            for (i, (k, r)) in row.kurtosis.iter().zip(&reference_row.kurtosis).enumerate() {
+                assert!((k - r).abs() < 1e-9, "x {factor:e}: level {}, band {i}: {k} vs {r}", row.level);
+            }
+        }
+    }
+}

@@ -20,6 +20,7 @@
 use std::cell::RefCell;
 use std::fmt;
 use std::ops::RangeInclusive;
+use std::sync::Arc;
 
 use num_complex::Complex64;
 use serde::{Deserialize, Serialize};
@@ -149,23 +150,23 @@ impl EnvelopeWorkspace {
     }
 
     fn prepare(&mut self, n: usize) -> (RealForward, RealInverse) {
-        if self.len != n || self.plans.is_none() {
-            let cache = FftPlanCache::global();
-            let forward = cache.real_forward(n);
-            let inverse = cache.real_inverse(n);
-            let scratch_len = forward.get_scratch_len().max(inverse.get_scratch_len());
-            self.real.resize(n, 0.0);
-            self.spectrum.resize(n / 2 + 1, Complex64::new(0.0, 0.0));
-            self.scratch.resize(scratch_len, Complex64::new(0.0, 0.0));
-            self.band_real.clear();
-            self.band_spectrum.clear();
-            self.plans = Some((forward, inverse));
-            self.len = n;
+        if let Some((forward, inverse)) = &self.plans {
+            if self.len == n {
+                return (Arc::clone(forward), Arc::clone(inverse));
+            }
         }
-        match &self.plans {
-            Some((forward, inverse)) => (forward.clone(), inverse.clone()),
-            None => unreachable!("plans were set just above"),
-        }
+        let cache = FftPlanCache::global();
+        let forward = cache.real_forward(n);
+        let inverse = cache.real_inverse(n);
+        let scratch_len = forward.get_scratch_len().max(inverse.get_scratch_len());
+        self.real.resize(n, 0.0);
+        self.spectrum.resize(n / 2 + 1, Complex64::new(0.0, 0.0));
+        self.scratch.resize(scratch_len, Complex64::new(0.0, 0.0));
+        self.band_real.clear();
+        self.band_spectrum.clear();
+        self.plans = Some((Arc::clone(&forward), Arc::clone(&inverse)));
+        self.len = n;
+        (forward, inverse)
     }
 
     /// Analytic signal of `samples` as given; see [`analytic_signal`].
@@ -335,7 +336,7 @@ fn magnitude(re: f64, im: f64) -> f64 {
 /// The power of two at or just below `max_abs` (1 for an all-zero record). Dividing a record by it changes only
 /// exponents, so every result is the one an unscaled computation would give, times the scale, bit for bit; and it
 /// keeps squares of samples far from overflow and underflow whatever the record's units.
-fn power_of_two_scale(max_abs: f64) -> f64 {
+pub(crate) fn power_of_two_scale(max_abs: f64) -> f64 {
     if max_abs == 0.0 {
         return 1.0;
     }

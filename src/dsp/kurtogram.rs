@@ -177,7 +177,7 @@ impl CheckedKurtogram {
 
     /// Kurtogram of `samples` (mean removed first).
     pub fn run(&self, samples: &[f64], sample_rate: SampleRate) -> Result<Kurtogram, DspError> {
-        super::envelope::check_record(samples)?;
+        let scan = super::envelope::check_record(samples)?;
         let min_samples = self.min_samples();
         if samples.len() < min_samples {
             return Err(DspError::TooShortForKurtogram {
@@ -187,8 +187,11 @@ impl CheckedKurtogram {
             });
         }
         let fs = sample_rate.hz();
-        let mean = samples.iter().sum::<f64>() / samples.len() as f64;
-        let centred: Vec<f64> = samples.iter().map(|x| x - mean).collect();
+        // Kurtosis is scale-free; dividing by a power of two near the largest sample (exact) keeps fourth powers of
+        // any finite record from overflowing or underflowing.
+        let inverse_scale = 1.0 / super::envelope::power_of_two_scale(scan.max_abs);
+        let mean = samples.iter().map(|x| x * inverse_scale).sum::<f64>() / samples.len() as f64;
+        let centred: Vec<f64> = samples.iter().map(|x| x * inverse_scale - mean).collect();
 
         // Level 0 is the whole band's complex envelope (the analytic signal), so that every row is the same estimator
         // on a complex band signal; the real record's kurtosis would be 1.5 times larger for the same impulses and
@@ -287,22 +290,29 @@ fn modulate(h: &[f64], frequency: f64) -> Vec<Complex64> {
 }
 
 /// Valid-mode filtering by the time-reversed filter `reversed`, keeping every `factor`-th output.
+///
+/// Loops taps outside and outputs inside, over blocks of outputs that stay in L1: each output's sum is then spread
+/// over independent accumulators instead of one chain of dependent additions per output, which is what bounds the
+/// obvious output-outer loop.
 fn filter_decimate(x: &[Complex64], reversed: &[Complex64], factor: usize, out: &mut Vec<Complex64>) {
+    const BLOCK: usize = 128;
     out.clear();
     let taps = reversed.len();
     if x.len() < taps {
         return;
     }
     let outputs = (x.len() - taps) / factor + 1;
-    out.extend((0..outputs).map(|j| {
-        let window = &x[j * factor..j * factor + taps];
-        let (mut re, mut im) = (0.0, 0.0);
-        for (h, v) in reversed.iter().zip(window) {
-            re += h.re * v.re - h.im * v.im;
-            im += h.re * v.im + h.im * v.re;
+    out.resize(outputs, Complex64::new(0.0, 0.0));
+    for (block_index, block) in out.chunks_mut(BLOCK).enumerate() {
+        let first = block_index * BLOCK * factor;
+        for (u, h) in reversed.iter().enumerate() {
+            let inputs = x[first + u..].iter().step_by(factor);
+            for (y, v) in block.iter_mut().zip(inputs) {
+                y.re += h.re * v.re - h.im * v.im;
+                y.im += h.re * v.im + h.im * v.re;
+            }
         }
-        Complex64::new(re, im)
-    }));
+    }
 }
 
 fn complex_kurtosis(y: &[Complex64]) -> f64 {
