@@ -8,18 +8,23 @@
 //! - ternary level `k + log2(3) - 1` (about `k + 0.585`, for `k` in `1..max_level`): each band of level `k` split
 //!   in three, `3 2^k` bands, `bw = fs / (3 2^(k+1))`.
 //!
-//! Filter bank: every band signal is complex, its nominal band on `[0, rate / 2]` of its own sample rate. A node is
-//! split in two by complex band-pass FIR filters (a Hamming-windowed sinc low-pass, [`BINARY_TAPS`] taps, modulated
-//! to `rate / 8` and `3 rate / 8`) and decimated by 2; the upper child is multiplied by `(-1)^j` so its band lies on
-//! `[0, rate / 2]` again. Ternary splits use a [`TERNARY_TAPS`]-tap low-pass modulated to `rate / 12`, `3 rate / 12`
-//! and `5 rate / 12`, decimated by 3. The pass bands are wider than the nominal bands (see [`PASS_BAND_SPAN`]), so
-//! neighbouring bands overlap: the kurtogram ranks bands, it is not a perfect-reconstruction bank.
+//! Filter bank: every band signal (node) is complex and centred: its nominal band is `[-rate / 4, rate / 4]` of its
+//! own sample rate. The root is the analytic signal of the record shifted down by `fs / 4` (so `[0, fs / 2]` maps
+//! onto `[-fs / 4, fs / 4]`, with no negative frequencies to leak in). A node is split in two by shifting each half's
+//! centre (`-rate / 8`, `+rate / 8`) to 0, low-pass filtering (Hamming-windowed sinc, [`BINARY_TAPS`] real taps) and
+//! decimating by 2; a ternary split shifts the centres `-rate / 6`, `0`, `+rate / 6` to 0, filters with a
+//! [`TERNARY_TAPS`]-tap low-pass and decimates by 3. Shifting first and filtering with real taps does what a complex
+//! band-pass filter followed by a shift would, with half the arithmetic per tap. The pass bands are wider than the
+//! nominal bands (see [`PASS_BAND_SPAN`]), so neighbouring bands overlap: the kurtogram ranks bands, it is not a
+//! perfect-reconstruction bank.
 //! Filtering is in "valid" mode (no output that reaches before the start of the input), so no start-up transient
 //! enters a kurtosis.
 //!
-//! Kurtosis of a band signal `y` is the excess kurtosis `E|y - ȳ|^4 / (E|y - ȳ|^2)^2 - 2` of a complex signal (0
-//! for circular Gaussian noise); level 0 is the analytic signal of the whole band, so all rows use that one estimator.
-//! A band with no energy has kurtosis 0. The record's mean is removed first.
+//! Kurtosis of a band signal `y` is the spectral kurtosis `E|y|^4 / (E|y|^2)^2 - 2` of a complex signal (0 for
+//! circular Gaussian noise, -1 for a pure tone, large for sparse impacts); level 0 is the analytic signal of the whole
+//! band, so all rows use that one estimator. The band signal's own mean is not removed: in a centred band it is the
+//! component at the band's centre frequency, which belongs to the band (the record's mean is removed first). A band
+//! with no energy has kurtosis 0.
 
 use num_complex::Complex64;
 use serde::{Deserialize, Serialize};
@@ -78,12 +83,12 @@ impl KurtogramParams {
                 value: self.max_level,
             });
         }
-        let binary = low_pass(BINARY_TAPS, PASS_BAND_SPAN / 4.0);
-        let ternary = low_pass(TERNARY_TAPS, PASS_BAND_SPAN / 6.0);
         Ok(CheckedKurtogram {
             max_level: self.max_level,
-            binary: [modulate(&binary, 1.0 / 8.0), modulate(&binary, 3.0 / 8.0)],
-            ternary: [modulate(&ternary, 1.0 / 12.0), modulate(&ternary, 3.0 / 12.0), modulate(&ternary, 5.0 / 12.0)],
+            binary: low_pass(BINARY_TAPS, PASS_BAND_SPAN / 4.0),
+            ternary: low_pass(TERNARY_TAPS, PASS_BAND_SPAN / 6.0),
+            binary_shifts: [shift_table(-1.0 / 8.0, 8), shift_table(1.0 / 8.0, 8)],
+            ternary_shifts: [Some(shift_table(-1.0 / 6.0, 6)), None, Some(shift_table(1.0 / 6.0, 6))],
         })
     }
 }
@@ -92,10 +97,14 @@ impl KurtogramParams {
 #[derive(Debug, Clone, PartialEq)]
 pub struct CheckedKurtogram {
     max_level: usize,
-    /// Lower and upper binary split filters, stored time-reversed so filtering is a dot product.
-    binary: [Vec<Complex64>; 2],
-    /// The three ternary split filters, time-reversed.
-    ternary: [Vec<Complex64>; 3],
+    /// Real, symmetric low-pass of the binary splits.
+    binary: Vec<f64>,
+    /// Real, symmetric low-pass of the ternary splits.
+    ternary: Vec<f64>,
+    /// One period of the shifts that bring the lower and upper half of a node to 0 Hz.
+    binary_shifts: [Vec<Complex64>; 2],
+    /// The same for the three thirds (the middle third is already centred).
+    ternary_shifts: [Option<Vec<Complex64>>; 3],
 }
 
 /// Level and kurtosis of the band a kurtogram chose, carried with the demodulation band it gave.
@@ -196,24 +205,22 @@ impl CheckedKurtogram {
         // Level 0 is the whole band's complex envelope (the analytic signal), so that every row is the same estimator
         // on a complex band signal; the real record's kurtosis would be 1.5 times larger for the same impulses and
         // make the whole band win by construction.
-        let whole_band = analytic_signal(&centred)?;
-        let mut levels =
-            vec![KurtogramLevel { level: 0.0, bandwidth_hz: fs / 2.0, kurtosis: vec![complex_kurtosis(&whole_band)] }];
-        drop(whole_band);
-        let mut nodes: Vec<Vec<Complex64>> = vec![centred.iter().map(|&x| Complex64::new(x, 0.0)).collect()];
+        let mut root = analytic_signal(&centred)?;
         drop(centred);
-        let mut band = Vec::new();
+        let levels_0 = KurtogramLevel { level: 0.0, bandwidth_hz: fs / 2.0, kurtosis: vec![complex_kurtosis(&root)] };
+        let mut levels = vec![levels_0];
+        let quarter_down = shift_table(1.0 / 4.0, 4);
+        root.iter_mut().zip(quarter_down.iter().cycle()).for_each(|(v, s)| *v *= s);
+        let mut nodes: Vec<Vec<Complex64>> = vec![root];
+        let (mut phases, mut band) = (Vec::new(), Vec::new());
         for level in 1..=self.max_level {
             let mut children = Vec::with_capacity(2 * nodes.len());
             for node in &nodes {
-                let mut lower = Vec::new();
-                filter_decimate(node, &self.binary[0], 2, &mut lower);
-                let mut upper = Vec::new();
-                filter_decimate(node, &self.binary[1], 2, &mut upper);
-                // Move the upper band from [-rate/2, 0] to [0, rate/2] so the next split sees the layout it expects.
-                upper.iter_mut().skip(1).step_by(2).for_each(|v| *v = -*v);
-                children.push(lower);
-                children.push(upper);
+                for shift in &self.binary_shifts {
+                    let mut child = Vec::new();
+                    shift_filter_decimate(node, Some(shift), &self.binary, 2, &mut phases, &mut child);
+                    children.push(child);
+                }
             }
             nodes = children;
             let bandwidth_hz = fs / 2f64.powi(level as i32 + 1);
@@ -225,9 +232,8 @@ impl CheckedKurtogram {
             if level < self.max_level {
                 let mut kurtosis = Vec::with_capacity(3 * nodes.len());
                 for node in &nodes {
-                    for filter in &self.ternary {
-                        // Kurtosis only sees |y|, so the ternary bands need no frequency shift after decimation.
-                        filter_decimate(node, filter, 3, &mut band);
+                    for shift in &self.ternary_shifts {
+                        shift_filter_decimate(node, shift.as_deref(), &self.ternary, 3, &mut phases, &mut band);
                         kurtosis.push(complex_kurtosis(&band));
                     }
                 }
@@ -277,39 +283,54 @@ fn low_pass(taps: usize, half_width: f64) -> Vec<f64> {
     h
 }
 
-/// `h[t] e^{2 pi i f t}` for `t` measured from the filter's centre, returned time-reversed.
-fn modulate(h: &[f64], frequency: f64) -> Vec<Complex64> {
-    let centre = (h.len() - 1) as f64 / 2.0;
-    let mut out: Vec<Complex64> = h
-        .iter()
-        .enumerate()
-        .map(|(t, &v)| Complex64::from_polar(v, std::f64::consts::TAU * frequency * (t as f64 - centre)))
-        .collect();
-    out.reverse();
-    out
+/// One period (`period` samples) of `e^{-2 pi i f m}`: multiplying by it moves frequency `f` (cycles per sample) to 0.
+/// `f * period` must be an integer.
+fn shift_table(frequency: f64, period: usize) -> Vec<Complex64> {
+    (0..period).map(|m| Complex64::from_polar(1.0, -std::f64::consts::TAU * frequency * m as f64)).collect()
 }
 
-/// Valid-mode filtering by the time-reversed filter `reversed`, keeping every `factor`-th output.
+/// Shift `x` by the periodic table `shift` (none: already centred), filter by the real `taps` in valid mode (no
+/// output reaching before the input's start) and keep every `factor`-th output, into `out`. `phases` is scratch.
 ///
-/// Loops taps outside and outputs inside, over blocks of outputs that stay in L1: each output's sum is then spread
-/// over independent accumulators instead of one chain of dependent additions per output, which is what bounds the
-/// obvious output-outer loop.
-fn filter_decimate(x: &[Complex64], reversed: &[Complex64], factor: usize, out: &mut Vec<Complex64>) {
-    const BLOCK: usize = 128;
+/// Polyphase form: with `x_r[k] = x[factor k + r]`, output `j` is `sum over r, q of taps[factor q + r] x_r[j + q]`,
+/// so every tap is one contiguous multiply-add over a block of outputs (which the compiler vectorises) instead of a
+/// strided gather, and blocks of outputs stay in L1 while all taps pass over them.
+fn shift_filter_decimate(
+    x: &[Complex64],
+    shift: Option<&[Complex64]>,
+    taps: &[f64],
+    factor: usize,
+    phases: &mut Vec<Vec<Complex64>>,
+    out: &mut Vec<Complex64>,
+) {
+    const BLOCK: usize = 256;
     out.clear();
-    let taps = reversed.len();
-    if x.len() < taps {
+    if x.len() < taps.len() {
         return;
     }
-    let outputs = (x.len() - taps) / factor + 1;
+    let outputs = (x.len() - taps.len()) / factor + 1;
+    phases.resize_with(factor, Vec::new);
+    for (r, phase) in phases.iter_mut().enumerate() {
+        phase.clear();
+        match shift {
+            Some(table) => {
+                // Sample `factor k + r` takes entry `(factor k + r) mod period` of the table, a cycle of its own.
+                let period = table.len();
+                let cycle: Vec<Complex64> = (0..period).map(|k| table[(factor * k + r) % period]).collect();
+                phase.extend(x[r..].iter().step_by(factor).zip(cycle.iter().cycle()).map(|(v, s)| v * s));
+            }
+            None => phase.extend(x.iter().skip(r).step_by(factor)),
+        }
+    }
     out.resize(outputs, Complex64::new(0.0, 0.0));
     for (block_index, block) in out.chunks_mut(BLOCK).enumerate() {
-        let first = block_index * BLOCK * factor;
-        for (u, h) in reversed.iter().enumerate() {
-            let inputs = x[first + u..].iter().step_by(factor);
+        let first = block_index * BLOCK;
+        for (t, &h) in taps.iter().enumerate() {
+            let (q, r) = (t / factor, t % factor);
+            let inputs = &phases[r][first + q..first + q + block.len()];
             for (y, v) in block.iter_mut().zip(inputs) {
-                y.re += h.re * v.re - h.im * v.im;
-                y.im += h.re * v.im + h.im * v.re;
+                y.re += h * v.re;
+                y.im += h * v.im;
             }
         }
     }
@@ -320,10 +341,9 @@ fn complex_kurtosis(y: &[Complex64]) -> f64 {
         return 0.0;
     }
     let m = y.len() as f64;
-    let mean = y.iter().sum::<Complex64>() / m;
     let (mut m2, mut m4) = (0.0, 0.0);
     for v in y {
-        let p = (v - mean).norm_sqr();
+        let p = v.norm_sqr();
         m2 += p;
         m4 += p * p;
     }
@@ -360,35 +380,57 @@ mod tests {
     }
 
     #[test]
-    fn split_filters_pass_their_band_and_stop_the_rest() {
-        // Gain of each split filter for complex tones (valid-mode output of a tone is the tone times |H(f)|): flat
-        // over its nominal band, edges included, and below 1 % once past its pass band plus the window's transition.
+    fn low_passes_are_flat_over_their_band_and_stop_the_rest() {
+        // Gain for complex tones (valid-mode output of a tone is the tone times |H(f)|): flat over the nominal band,
+        // edges included, and below 1 % once past the pass band plus the window's transition.
         let checked = KurtogramParams::default().check().unwrap();
-        let gain = |h: &[Complex64], f: f64| {
+        let gain = |h: &[f64], f: f64| {
             let x: Vec<Complex64> =
                 (0..400).map(|t| Complex64::from_polar(1.0, std::f64::consts::TAU * f * t as f64)).collect();
             let mut y = Vec::new();
-            filter_decimate(&x, h, 1, &mut y);
+            shift_filter_decimate(&x, None, h, 1, &mut Vec::new(), &mut y);
             y.iter().map(|v| v.norm()).sum::<f64>() / y.len() as f64
         };
-        let binary =
-            checked.binary.iter().zip([1.0 / 8.0, 3.0 / 8.0]).map(|(h, c)| (h, c, 1.0 / 8.0, PASS_BAND_SPAN / 4.0));
-        let ternary = checked
-            .ternary
-            .iter()
-            .zip([1.0 / 12.0, 3.0 / 12.0, 5.0 / 12.0])
-            .map(|(h, c)| (h, c, 1.0 / 12.0, PASS_BAND_SPAN / 6.0));
-        for (h, centre, nominal_half, pass_half) in binary.chain(ternary) {
+        for (h, nominal_half, pass_half) in
+            [(&checked.binary, 1.0 / 8.0, PASS_BAND_SPAN / 4.0), (&checked.ternary, 1.0 / 12.0, PASS_BAND_SPAN / 6.0)]
+        {
             for step in 0..=20 {
-                let f = centre + nominal_half * (step as f64 / 10.0 - 1.0);
+                let f = nominal_half * (step as f64 / 10.0 - 1.0);
                 let g = gain(h, f);
-                assert!((g - 1.0).abs() < 1e-2, "filter centred at {centre}: gain {g} at {f} inside its band");
+                assert!((g - 1.0).abs() < 1e-2, "{} taps: gain {g} at {f} inside the band", h.len());
             }
             let stop_from = pass_half + 0.06;
             for step in 0..=20 {
-                let f = centre + stop_from + (1.0 - 2.0 * stop_from) * step as f64 / 20.0;
+                let f = stop_from + (1.0 - 2.0 * stop_from) * step as f64 / 20.0;
                 let g = gain(h, f);
-                assert!(g < 1e-2, "filter centred at {centre}: gain {g} at {f} in its stop band");
+                assert!(g < 1e-2, "{} taps: gain {g} at {f} in the stop band", h.len());
+            }
+        }
+    }
+
+    #[test]
+    fn a_tone_lights_its_own_band_at_every_level() {
+        // A strong tone has a constant envelope (kurtosis -1) in the band that holds it; bands two or more away see
+        // only the weak noise (kurtosis about 0). This checks where the tree puts every band.
+        let fs = 12_000.0;
+        let tone_hz = 2_062.5;
+        let mut state = 12345_u64;
+        let x: Vec<f64> = (0..40_000)
+            .map(|t| {
+                // A small LCG: any broadband perturbation will do; keeps the test free of RNG plumbing.
+                state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                let noise = (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5;
+                (std::f64::consts::TAU * tone_hz * t as f64 / fs).cos() + 0.03 * noise
+            })
+            .collect();
+        let kurtogram = KurtogramParams::new(4).check().unwrap().run(&x, SampleRate::new(fs).unwrap()).unwrap();
+        for row in &kurtogram.levels[1..] {
+            let own = (tone_hz / row.bandwidth_hz) as usize;
+            assert!(row.kurtosis[own] < -0.9, "level {}: band {own} has kurtosis {}", row.level, row.kurtosis[own]);
+            for (i, &k) in row.kurtosis.iter().enumerate() {
+                if i.abs_diff(own) >= 2 {
+                    assert!(k > -0.5, "level {}: band {i}, far from the tone, has kurtosis {k}", row.level);
+                }
             }
         }
     }
