@@ -43,7 +43,8 @@ pub enum BandSelection {
     WholeBand,
     /// Keep only the bins whose frequency is in `[low_hz, high_hz]`, with `0 < low_hz < high_hz < Nyquist`.
     BandPass { low_hz: f64, high_hz: f64 },
-    /// The band of highest spectral kurtosis found by the fast kurtogram.
+    /// The band of highest spectral kurtosis found by the fast kurtogram, applied as a band-pass between its nominal
+    /// edges `centre ± bandwidth / 2` (which may reach 0 Hz or Nyquist).
     Auto(KurtogramParams),
 }
 

@@ -6,9 +6,10 @@
 //!   by the record length n, bins k = 0..=n/2 at k * fs / n Hz;
 //! - normalised amplitude (eq. 59) = (X - min X) / max X.
 //!
-//! Modules: [`plan`] (the thread-safe FFT plan cache), [`envelope`] (analytic signal, envelope, envelope spectrum,
-//! band-pass in the frequency domain), [`kurtogram`] (Antoni's fast kurtogram, for automatic band selection).
-//! Nothing here is parallel: callers parallelise over records.
+//! Modules: [`plan`] (the thread-safe FFT plan cache, one plan per length and direction shared by all threads),
+//! [`envelope`](mod@envelope) (analytic signal, envelope, envelope spectrum, band-pass by zeroing bins while the analytic signal is
+//! built), [`kurtogram`] (Antoni's fast kurtogram, for automatic band selection). Nothing here is parallel or
+//! asynchronous: callers parallelise over records, each thread with its own [`EnvelopeWorkspace`].
 
 use serde::{Deserialize, Serialize};
 
@@ -54,6 +55,7 @@ pub enum DspError {
          lower max_level or use a longer record"
     )]
     TooShortForKurtogram { samples: usize, max_level: usize, min_samples: usize },
+    /// The FFT library rejected a call; buffers are sized from the plans, so this means a bug here, not bad input.
     #[error("FFT failed: {detail}")]
     Fft { detail: String },
 }

@@ -8,7 +8,7 @@
 //! outside it, on the caller's buffers, so threads never wait on each other while transforming.
 //!
 //! Only real transforms are cached: the analytic signal of a real record is built from a real forward transform and
-//! real inverse transforms (see [`super::envelope`]), half the work of complex transforms of the same length.
+//! real inverse transforms (see [`super::envelope`](mod@super::envelope)), half the work of complex transforms of the same length.
 //!
 //! The cache is bounded: once a direction holds [`FftPlanCache::MAX_LENGTHS`] lengths it is emptied before the next
 //! insertion, so a stream of records of ever-new lengths cannot grow memory without bound. Plans already handed out
