@@ -345,3 +345,34 @@ fn any_finite_scale_gives_the_same_spectrum() {
         assert_close(&format!("envelope x {factor:e}"), x.len(), &env, &expected_env, 1e-12);
     }
 }
+
+#[test]
+fn automatic_band_needs_a_long_enough_record_and_valid_params() {
+    let x = am_carrier(1_000, 12_000.0, 3_000.0, 50.0, 0.2, 4);
+    let auto = BandSelection::Auto(spall::dsp::KurtogramParams::new(6));
+    let err = envelope_spectrum(&x, rate(12_000.0), shaft(1797.0), &auto).unwrap_err();
+    assert!(matches!(err, DspError::TooShortForKurtogram { samples: 1_000, max_level: 6, .. }), "{err}");
+    assert!(err.to_string().contains("lower max_level"), "{err}");
+    let zero_levels = BandSelection::Auto(spall::dsp::KurtogramParams::new(0));
+    let err = envelope_spectrum(&x, rate(12_000.0), shaft(1797.0), &zero_levels).unwrap_err();
+    assert!(matches!(err, DspError::InvalidKurtogramParam { field: "max_level", .. }), "{err}");
+}
+
+#[test]
+fn band_selection_round_trips_through_json() {
+    for band in [
+        BandSelection::WholeBand,
+        BandSelection::BandPass { low_hz: 2_000.0, high_hz: 4_500.5 },
+        BandSelection::Auto(spall::dsp::KurtogramParams::new(5)),
+    ] {
+        let json = serde_json::to_string(&band).unwrap();
+        assert_eq!(serde_json::from_str::<BandSelection>(&json).unwrap(), band, "{json}");
+    }
+    assert_eq!(serde_json::to_string(&BandSelection::WholeBand).unwrap(), "\"whole_band\"");
+    let demodulation = spall::dsp::DemodulationBand { centre_hz: 3_000.0, bandwidth_hz: 750.0, kurtogram: None };
+    let json = serde_json::to_string(&demodulation).unwrap();
+    assert_eq!(serde_json::from_str::<spall::dsp::DemodulationBand>(&json).unwrap(), demodulation, "{json}");
+    // A band written before the kurtogram field existed still reads.
+    let old = r#"{"centre_hz":3000.0,"bandwidth_hz":750.0}"#;
+    assert_eq!(serde_json::from_str::<spall::dsp::DemodulationBand>(old).unwrap(), demodulation);
+}
