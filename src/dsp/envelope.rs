@@ -14,6 +14,10 @@
 //! The envelope spectrum is `|rfft(env - mean(env))| / n` for bins `0..=n/2` (`fs / n` Hz apart; divide by the shaft
 //! frequency for orders, eq. 58), and its normalised amplitude is eq. 59, `(X - min X) / max X`.
 //!
+//! Every record is first divided by a power of two near its largest magnitude and the results multiplied back: that
+//! is exact (only exponents change), and it lets magnitudes be plain `sqrt(re^2 + im^2)` (much faster than `hypot`)
+//! for any finite record, whatever its units.
+//!
 //! An [`EnvelopeWorkspace`] keeps the plans and buffers of the last length it saw; reuse one per thread to make repeated
 //! envelope spectra of equal-length records allocation-free apart from the returned vectors.
 
