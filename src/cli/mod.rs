@@ -12,6 +12,8 @@ use serde::Serialize;
 use crate::bearing::{BearingGeometry, CharacteristicOrders};
 use crate::domain::ShaftSpeed;
 
+mod train;
+
 #[derive(Debug, Parser)]
 #[command(name = "spall", version, about = "Rolling-element bearing diagnosis from vibration")]
 pub struct Cli {
@@ -23,6 +25,13 @@ pub struct Cli {
 pub enum Command {
     /// Print a bearing's characteristic frequencies in Hz and in shaft orders.
     Bearing(BearingArgs),
+    /// Train a model on manifests: Bayesian search under leave-one-group-out CV, then the final fit.
+    Train(train::TrainArgs),
+    /// Score a model on manifests: accuracy, balanced accuracy, confusion matrix, per group, rpm and file.
+    Evaluate(train::EvaluateArgs),
+    /// Model files.
+    #[command(subcommand)]
+    Model(train::ModelCommand),
 }
 
 #[derive(Debug, clap::Args)]
@@ -38,6 +47,9 @@ pub struct BearingArgs {
 pub fn run(cli: Cli, out: &mut dyn Write) -> anyhow::Result<()> {
     match cli.command {
         Command::Bearing(args) => bearing(&args, out),
+        Command::Train(args) => train::train(&args, out),
+        Command::Evaluate(args) => train::evaluate(&args, out),
+        Command::Model(command) => train::model(&command, out),
     }
 }
 

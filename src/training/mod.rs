@@ -11,6 +11,7 @@
 pub mod bayesopt;
 pub mod cv;
 pub mod evaluate;
+pub mod run;
 pub mod search;
 pub mod windows;
 

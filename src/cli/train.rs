@@ -1,0 +1,265 @@
+//! `spall train`, `spall evaluate` and `spall model inspect`: thin wrappers over [`crate::training::run`] and
+//! [`crate::model_file`].
+
+use std::io::{IsTerminal, Write};
+use std::path::PathBuf;
+use std::sync::atomic::AtomicBool;
+
+use anyhow::Context;
+use serde::Serialize;
+
+use crate::training::run::{
+    evaluate_manifests, parse_geometry, train_from_manifests, EvaluateOptions, EvaluationReport, TrainOptions,
+};
+use crate::training::search::CandidateParams;
+
+#[derive(Debug, clap::Args)]
+pub struct TrainArgs {
+    /// A dataset manifest (CSV); repeat for several. Optional columns `start_s`/`end_s` restrict each record.
+    #[arg(long = "data", required = true)]
+    pub data: Vec<PathBuf>,
+    /// Where to write the model (`.spall`).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Calls of the Bayesian search.
+    #[arg(long, default_value_t = 20)]
+    pub calls: usize,
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Window length in seconds; each window is one training sample.
+    #[arg(long = "window-s", default_value_t = 1.0)]
+    pub window_s: f64,
+    /// Bearing: a preset (6203, 6203-cwru-fe, 6205-cwru-de) or `Z,ball_mm,pitch_mm[,contact_deg]`; default the
+    /// manifests' `geometry` or `bearing` column.
+    #[arg(long)]
+    pub geometry: Option<String>,
+    /// The machine or rig the model is for, free text.
+    #[arg(long, default_value = "")]
+    pub rig: String,
+    /// Worker threads (default: one per core).
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Rate every record is decimated to before windowing (default: the lowest rate of the set).
+    #[arg(long = "sample-rate-hz")]
+    pub sample_rate_hz: Option<f64>,
+}
+
+#[derive(Debug, clap::Args)]
+pub struct EvaluateArgs {
+    /// The model file (`.spall`).
+    #[arg(long)]
+    pub model: PathBuf,
+    /// A dataset manifest; repeat for several.
+    #[arg(long = "data", required = true)]
+    pub data: Vec<PathBuf>,
+    /// Window length in seconds (default: the model's training window).
+    #[arg(long = "window-s")]
+    pub window_s: Option<f64>,
+    /// Also write the full report as JSON to this file.
+    #[arg(long)]
+    pub json: Option<PathBuf>,
+    /// Rate records are decimated to (default: the model's training rate).
+    #[arg(long = "sample-rate-hz")]
+    pub sample_rate_hz: Option<f64>,
+    #[arg(long)]
+    pub threads: Option<usize>,
+}
+
+#[derive(Debug, clap::Subcommand)]
+pub enum ModelCommand {
+    /// Check a model file and print its metadata as JSON.
+    Inspect {
+        /// The model file (`.spall`).
+        file: PathBuf,
+    },
+}
+
+fn with_threads<T: Send>(threads: Option<usize>, f: impl FnOnce() -> T + Send) -> anyhow::Result<T> {
+    match threads {
+        None => Ok(f()),
+        Some(n) => {
+            if n == 0 {
+                anyhow::bail!("--threads must be at least 1");
+            }
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(n).build().context("--threads")?;
+            Ok(pool.install(f))
+        }
+    }
+}
+
+#[derive(Debug, Serialize)]
+struct CallSummary {
+    call: usize,
+    objective: f64,
+    mean_error: Option<f64>,
+    infeasible: Option<String>,
+}
+
+#[derive(Debug, Serialize)]
+struct TrainReport<'a> {
+    model: &'a PathBuf,
+    best: CandidateParams,
+    needed_order: f64,
+    cross_validation: &'a crate::model_file::CrossValidationScores,
+    windows_per_label: &'a std::collections::BTreeMap<crate::domain::FaultLabel, usize>,
+    windows_per_group: &'a std::collections::BTreeMap<String, usize>,
+    calls: Vec<CallSummary>,
+}
+
+pub fn train(args: &TrainArgs, out: &mut dyn Write) -> anyhow::Result<()> {
+    let bearing = args
+        .geometry
+        .as_deref()
+        .map(|g| parse_geometry(g).map_err(|reason| anyhow::anyhow!("--geometry '{g}': {reason}")))
+        .transpose()?;
+    let opts = TrainOptions {
+        calls: args.calls,
+        seed: args.seed,
+        window_s: args.window_s,
+        bearing,
+        rig: args.rig.clone(),
+        target_sample_rate_hz: args.sample_rate_hz,
+        ..TrainOptions::default()
+    };
+    let terminal = std::io::stderr().is_terminal();
+    let bar = indicatif::ProgressBar::new(args.calls as u64);
+    if terminal {
+        bar.set_style(
+            indicatif::ProgressStyle::with_template("{msg} [{bar:30}] {pos}/{len} calls, {elapsed} elapsed")
+                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+        );
+        bar.set_message("search");
+    } else {
+        bar.set_draw_target(indicatif::ProgressDrawTarget::hidden());
+    }
+    let progress = |done: usize, total: usize| {
+        if terminal {
+            bar.set_position(done as u64);
+        } else if done > 0 {
+            eprintln!("spall: train: call {done}/{total}");
+        }
+    };
+    let cancel = AtomicBool::new(false);
+    let model = with_threads(args.threads, || train_from_manifests(&args.data, &opts, &progress, &cancel))??;
+    bar.finish_and_clear();
+    model.save(&args.out).with_context(|| format!("writing {}", args.out.display()))?;
+    let report = TrainReport {
+        model: &args.out,
+        best: model.best,
+        needed_order: model.needed_order,
+        cross_validation: &model.metadata.cross_validation,
+        windows_per_label: &model.metadata.training.windows_per_label,
+        windows_per_group: &model.metadata.training.windows_per_group,
+        calls: model
+            .history
+            .iter()
+            .map(|r| CallSummary {
+                call: r.call,
+                objective: r.objective,
+                mean_error: r.scores.as_ref().map(|s| s.mean_error),
+                infeasible: r.infeasible.clone(),
+            })
+            .collect(),
+    };
+    serde_json::to_writer_pretty(&mut *out, &report)?;
+    writeln!(out)?;
+    Ok(())
+}
+
+fn percent(x: Option<f64>) -> String {
+    x.map_or_else(|| "-".to_string(), |v| format!("{:.1} %", 100.0 * v))
+}
+
+/// The report as a plain-text table.
+pub fn format_report(r: &EvaluationReport) -> String {
+    use std::fmt::Write as _;
+    let mut s = String::new();
+    let e = &r.overall;
+    let known = e.confusion.total();
+    let _ = writeln!(
+        s,
+        "windows: {} ({} with a label the model knows), {} s at {} Hz",
+        r.windows, known, r.window_s, r.sample_rate_hz
+    );
+    let _ = writeln!(s, "accuracy: {}   balanced accuracy: {}", percent(e.accuracy), percent(e.balanced_accuracy));
+    let _ = writeln!(s, "\nconfusion (rows true, columns predicted):");
+    let _ = write!(s, "{:>12}", "");
+    for c in &e.confusion.classes {
+        let _ = write!(s, " {:>11}", c.as_str());
+    }
+    let _ = writeln!(s);
+    for (c, row) in e.confusion.classes.iter().zip(&e.confusion.counts) {
+        let _ = write!(s, "{:>12}", c.as_str());
+        for v in row {
+            let _ = write!(s, " {v:>11}");
+        }
+        let _ = writeln!(s);
+    }
+    let _ = writeln!(s, "\nper group:");
+    for (k, v) in &e.per_key {
+        let _ = writeln!(s, "  {k:<16} {:>4}/{:<4} {}", v.correct, v.total, percent(Some(v.accuracy())));
+    }
+    let _ = writeln!(s, "per rpm:");
+    for (k, v) in &r.per_rpm {
+        let _ = writeln!(s, "  {k:<16} {:>4}/{:<4} {}", v.correct, v.total, percent(Some(v.accuracy())));
+    }
+    let per_file = (r.per_file.total > 0).then(|| r.per_file.accuracy());
+    let _ = writeln!(
+        s,
+        "per file (majority of windows): {}/{} {}",
+        r.per_file.correct,
+        r.per_file.total,
+        percent(per_file)
+    );
+    for f in &r.files {
+        let mark = if !f.known_label {
+            "unknown label"
+        } else if f.majority == f.label {
+            "ok"
+        } else {
+            "WRONG"
+        };
+        let _ = writeln!(
+            s,
+            "  {:<36} {:<10} {:>3}/{:<3} -> {:<10} {mark}",
+            std::path::Path::new(&f.file).file_name().map_or(f.file.as_str(), |n| n.to_str().unwrap_or(&f.file)),
+            f.label.as_str(),
+            f.correct_windows,
+            f.windows,
+            f.majority.as_str()
+        );
+    }
+    if !e.unknown_labels.is_empty() {
+        let _ = writeln!(s, "labels the model does not know (not scored), windows by predicted label:");
+        for (label, by) in &e.unknown_labels {
+            let parts: Vec<String> = by.iter().map(|(p, n)| format!("{p} {n}")).collect();
+            let _ = writeln!(s, "  {:<12} {}", label.as_str(), parts.join(", "));
+        }
+    }
+    s
+}
+
+pub fn evaluate(args: &EvaluateArgs, out: &mut dyn Write) -> anyhow::Result<()> {
+    let model = crate::model_file::load(&args.model)?;
+    let opts = EvaluateOptions { window_s: args.window_s, target_sample_rate_hz: args.sample_rate_hz };
+    let cancel = AtomicBool::new(false);
+    let report = with_threads(args.threads, || {
+        evaluate_manifests(&model.metadata, &model.pipeline, &args.data, &opts, &cancel)
+    })??;
+    out.write_all(format_report(&report).as_bytes())?;
+    if let Some(path) = &args.json {
+        let json = serde_json::to_vec_pretty(&report)?;
+        std::fs::write(path, json).with_context(|| format!("writing {}", path.display()))?;
+    }
+    Ok(())
+}
+
+pub fn model(command: &ModelCommand, out: &mut dyn Write) -> anyhow::Result<()> {
+    match command {
+        ModelCommand::Inspect { file } => {
+            let text = crate::model_file::inspect(file)?;
+            out.write_all(text.as_bytes())?;
+            Ok(())
+        }
+    }
+}

@@ -1,0 +1,801 @@
+//! Training and evaluation end to end: manifests -> windows -> envelope spectra -> search -> model file, and
+//! model + manifests -> diagnoses -> scores.
+//!
+//! Loading a set ([`load_windows`]):
+//! - every manifest row's recording is read with [`Manifest::load_recording`] (sample rate and speed from the file,
+//!   else from the row);
+//! - optional extra columns `start_s` and `end_s` (seconds from the start of the record, empty = the record's start
+//!   or end) restrict the part of the record used. This is how "the first half of the CWRU healthy record" is
+//!   written: two rows of one file, `end_s = 2.54` labelled for training and `start_s = 2.54` in the test manifest;
+//!   rows of one file with different `group` values split it in time between groups;
+//! - a record sampled faster than the set's target rate (see [`LoadOptions::target_sample_rate_hz`]) is low-passed
+//!   by zeroing its DFT bins above the target Nyquist and decimated by the integer ratio, so every window's
+//!   whole-band envelope covers the same frequencies (the CWRU healthy record is 48 kHz, its faults 12 kHz);
+//! - the (part of the) record is cut into non-overlapping windows of `window_s` ([`super::windows`]); each window's
+//!   whole-band envelope spectrum is computed in parallel (rayon, one [`EnvelopeWorkspace`] per thread) and only its
+//!   normalised amplitude (eq. 59, over the whole spectrum) is kept, truncated after the last bin any encoder of the
+//!   search bounds can read (`(N max - 1) x round(di max x (1 - overlap min)) + di max` bins with
+//!   `di max = round(span max / order step)`): the memory per window is what the search can use, not the record's
+//!   Nyquist;
+//! - every window keeps its label, group, record (manifest and line, the unit of the per-file majority vote), shaft
+//!   speed and sample rate.
+//!
+//! Training ([`train_from_manifests`]): the search of [`super::search`] over [`SearchBounds::for_bearing`] (or the
+//! caller's bounds), with `needed_order` = the highest line of the classes trained plus its first sideband:
+//! BPFO for outer race, BPFI + 1 (the shaft-order sideband an inner race fault carries) for inner race,
+//! 2 x BSF + FTF (the cage sideband) for ball. The model's manifest hash is the SHA-256 of the manifests'
+//! [`Manifest::content_hash`]es in the order given.
+//!
+//! Evaluation ([`evaluate_manifests`]): the model's pipeline on every window of the manifests, scored with
+//! [`super::evaluate`] per window, per group, per shaft speed (rounded to 1 rpm) and per record by majority vote.
+//! Windows whose label the model does not know are reported apart.
+
+use std::collections::BTreeMap;
+use std::ops::Range;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+
+use num_complex::Complex64;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use sha2::{Digest, Sha256};
+
+use super::evaluate::{evaluate, majority_vote, ConfusionMatrix, Evaluation, KeyScore};
+use super::search::{search, CallRecord, CandidateParams, SearchBounds, SearchParams, TrainingSet, WindowSpectrum};
+use super::windows::window_ranges;
+use super::TrainingError;
+use crate::bearing::{BearingGeometry, CharacteristicOrders};
+use crate::classifier::{ClassifierError, Diagnosis, Pipeline};
+use crate::domain::{FaultLabel, SampleRate, ShaftSpeed};
+use crate::dsp::{BandSelection, DspError, EnvelopeWorkspace, FftPlanCache};
+use crate::formats::manifest::{Manifest, ManifestEntry, ManifestError};
+use crate::formats::ReadLimits;
+use crate::model_file::{self, ModelFileError, ModelMetadata, TrainingSummary};
+
+/// Errors of loading, training and evaluating; each names the manifest, line and file it comes from.
+#[derive(Debug, thiserror::Error)]
+pub enum RunError {
+    #[error("no manifest given")]
+    NoManifests,
+    #[error("{manifest}: lists no recordings")]
+    EmptyManifest { manifest: String },
+    #[error(transparent)]
+    Manifest(#[from] ManifestError),
+    #[error("{manifest}: line {line}, column '{column}': '{value}' {reason}")]
+    Field { manifest: String, line: u64, column: String, value: String, reason: String },
+    #[error("{manifest}: line {line}: {file}: {source}")]
+    Windows {
+        manifest: String,
+        line: u64,
+        file: String,
+        #[source]
+        source: TrainingError,
+    },
+    #[error("{manifest}: line {line}: {file}: window at {start_s} s: {source}")]
+    Spectrum {
+        manifest: String,
+        line: u64,
+        file: String,
+        start_s: f64,
+        #[source]
+        source: DspError,
+    },
+    #[error(
+        "{manifest}: line {line}: {file} is sampled at {sample_rate_hz} Hz, which is not a whole multiple of the \
+         set's {target_hz} Hz; resample it or give a target rate it divides"
+    )]
+    Resample { manifest: String, line: u64, file: String, sample_rate_hz: f64, target_hz: f64 },
+    #[error("target sample rate {target_hz} Hz: {source}")]
+    TargetRate {
+        target_hz: f64,
+        #[source]
+        source: crate::domain::DomainError,
+    },
+    #[error("{manifest}: line {line}: bearing '{text}': {reason}")]
+    Bearing { manifest: String, line: u64, text: String, reason: String },
+    #[error("{manifest}: line {line} says the bearing is {found:?} but an earlier row says {earlier:?}")]
+    BearingConflict { manifest: String, line: u64, found: Box<BearingGeometry>, earlier: Box<BearingGeometry> },
+    #[error(
+        "the manifests do not say which bearing this is (no 'geometry' or parseable 'bearing' column); give --geometry"
+    )]
+    NoBearing,
+    #[error("the training set has only {label}; a model needs at least two classes")]
+    OneClass { label: FaultLabel },
+    #[error("cancelled")]
+    Cancelled,
+    #[error(transparent)]
+    Training(#[from] TrainingError),
+    #[error("diagnosing the windows failed: {0}")]
+    Classifier(#[from] ClassifierError),
+    #[error(transparent)]
+    ModelFile(#[from] ModelFileError),
+}
+
+/// How windows are cut from the manifests' recordings.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LoadOptions {
+    /// Length of one window in seconds.
+    pub window_s: f64,
+    /// Sample rate every record is decimated to before windowing; `None` = the lowest rate among the records.
+    pub target_sample_rate_hz: Option<f64>,
+    /// Keep at most this many bins of each window's spectrum as a function of its order step (the truncation the
+    /// module docs describe); `None` keeps every bin.
+    pub keep_bins: Option<KeepBins>,
+    pub limits: ReadLimits,
+}
+
+impl Default for LoadOptions {
+    fn default() -> Self {
+        Self { window_s: 1.0, target_sample_rate_hz: None, keep_bins: None, limits: ReadLimits::default() }
+    }
+}
+
+/// The largest encoder a window's spectrum must serve: the bins kept are the most any encoder with a span up to
+/// `span_orders_max`, up to `n_features_max` bands and an overlap down to `overlap_min` reads.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct KeepBins {
+    pub span_orders_max: f64,
+    pub n_features_max: usize,
+    pub overlap_min: f64,
+}
+
+impl KeepBins {
+    pub fn for_bounds(bounds: &SearchBounds) -> Self {
+        Self {
+            span_orders_max: bounds.span_orders[1],
+            n_features_max: bounds.n_features[1],
+            overlap_min: bounds.overlap[0],
+        }
+    }
+
+    /// Bins kept on a spectrum of this order step: band width and stride only grow with the span and shrink with
+    /// the overlap (both rounded half to even, as the encoder rounds), so the largest encoder reads the most.
+    pub fn bins(&self, order_step: f64) -> usize {
+        let di = (self.span_orders_max / order_step).round_ties_even().max(1.0);
+        let stride = (di * (1.0 - self.overlap_min)).round_ties_even().max(1.0);
+        let bins = (self.n_features_max.saturating_sub(1) as f64) * stride + di;
+        if bins.is_finite() && bins < usize::MAX as f64 {
+            bins as usize
+        } else {
+            usize::MAX
+        }
+    }
+}
+
+/// What is known about one window besides its spectrum.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct WindowInfo {
+    pub label: FaultLabel,
+    pub group: String,
+    /// `manifest:line`, the record the window was cut from.
+    pub record: String,
+    /// The file as the manifest names it.
+    pub file: String,
+    /// Start of the window in the original record, seconds.
+    pub start_s: f64,
+    pub shaft_speed_rpm: f64,
+    /// The rate the window was analysed at (after any decimation).
+    pub sample_rate_hz: f64,
+}
+
+/// Windows of one or more manifests.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LoadedSet {
+    pub spectra: Vec<WindowSpectrum>,
+    pub info: Vec<WindowInfo>,
+    /// SHA-256 over the manifests' content hashes, hex.
+    pub manifest_hash: String,
+    /// The bearing the manifests state (`geometry` or `bearing` column), if any.
+    pub bearing: Option<BearingGeometry>,
+}
+
+impl LoadedSet {
+    pub fn len(&self) -> usize {
+        self.info.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.info.is_empty()
+    }
+}
+
+fn row_error(manifest: &Manifest, entry: &ManifestEntry, column: &str, value: &str, reason: String) -> RunError {
+    RunError::Field {
+        manifest: manifest.path.display().to_string(),
+        line: entry.line,
+        column: column.to_string(),
+        value: value.to_string(),
+        reason,
+    }
+}
+
+/// The `start_s`/`end_s` columns of a row as a sample range of a record of `n` samples at `rate`.
+fn time_range(
+    manifest: &Manifest,
+    entry: &ManifestEntry,
+    n: usize,
+    rate: SampleRate,
+) -> Result<Range<usize>, RunError> {
+    let duration_s = n as f64 / rate.hz();
+    let read = |column: &str| -> Result<Option<f64>, RunError> {
+        match entry.metadata_value(column).map(str::trim).filter(|v| !v.is_empty()) {
+            None => Ok(None),
+            Some(text) => {
+                let value: f64 =
+                    text.parse().map_err(|_| row_error(manifest, entry, column, text, "is not a number".into()))?;
+                if !(value.is_finite() && value >= 0.0 && value <= duration_s + 0.5 / rate.hz()) {
+                    return Err(row_error(
+                        manifest,
+                        entry,
+                        column,
+                        text,
+                        format!("must be between 0 and the record's {duration_s} s"),
+                    ));
+                }
+                Ok(Some(value))
+            }
+        }
+    };
+    let start_s = read("start_s")?.unwrap_or(0.0);
+    let end_s = read("end_s")?.unwrap_or(duration_s);
+    if end_s <= start_s {
+        let text = entry.metadata_value("end_s").unwrap_or("").to_string();
+        return Err(row_error(manifest, entry, "end_s", &text, format!("must be after start_s ({start_s} s)")));
+    }
+    let to_sample = |t: f64| ((t * rate.hz()).round() as usize).min(n);
+    Ok(to_sample(start_s)..to_sample(end_s))
+}
+
+/// `samples` low-passed at `rate / factor / 2` by zeroing DFT bins (circular, zero-phase) and decimated by `factor`.
+fn decimate(samples: &[f64], factor: usize) -> Vec<f64> {
+    if factor <= 1 {
+        return samples.to_vec();
+    }
+    let n = samples.len();
+    let cache = FftPlanCache::global();
+    let forward = cache.real_forward(n);
+    let inverse = cache.real_inverse(n);
+    let mut input = samples.to_vec();
+    let mut spectrum = vec![Complex64::new(0.0, 0.0); n / 2 + 1];
+    // Lengths are checked by the planner's own sizes, which these buffers have.
+    if forward.process(&mut input, &mut spectrum).is_err() {
+        return samples.iter().step_by(factor).copied().collect();
+    }
+    // Keep bins strictly below the new Nyquist, `n / (2 factor)`.
+    let keep = n.div_ceil(2 * factor);
+    for bin in spectrum.iter_mut().skip(keep) {
+        *bin = Complex64::new(0.0, 0.0);
+    }
+    spectrum[0].im = 0.0;
+    let mut out = vec![0.0; n];
+    if inverse.process(&mut spectrum, &mut out).is_err() {
+        return samples.iter().step_by(factor).copied().collect();
+    }
+    let per_n = 1.0 / n as f64;
+    out.iter().step_by(factor).map(|v| v * per_n).collect()
+}
+
+/// A bearing stated by a row: `geometry` (a preset or `Z,ball_mm,pitch_mm[,contact_deg]`) or free-text `bearing`
+/// naming `Z=<n>`, `ball <d> mm` and `pitch <d> mm` (snapped to the preset with the same ball count whose diameters
+/// agree to the text's 0.01 mm).
+fn row_bearing(manifest: &Manifest, entry: &ManifestEntry) -> Result<Option<BearingGeometry>, RunError> {
+    let bad = |text: &str, reason: String| RunError::Bearing {
+        manifest: manifest.path.display().to_string(),
+        line: entry.line,
+        text: text.to_string(),
+        reason,
+    };
+    if let Some(text) = entry.metadata_value("geometry").map(str::trim).filter(|t| !t.is_empty()) {
+        return parse_geometry(text).map(Some).map_err(|reason| bad(text, reason));
+    }
+    let Some(text) = entry.metadata_value("bearing").map(str::trim).filter(|t| !t.is_empty()) else {
+        return Ok(None);
+    };
+    let after = |key: &str| -> Option<f64> {
+        let at = text.find(key)? + key.len();
+        let rest = text[at..].trim_start();
+        let end = rest.find(|c: char| !(c.is_ascii_digit() || c == '.')).unwrap_or(rest.len());
+        rest[..end].parse().ok()
+    };
+    let (Some(z), Some(ball_mm), Some(pitch_mm)) = (after("Z="), after("ball"), after("pitch")) else {
+        return Ok(None);
+    };
+    let parsed =
+        BearingGeometry::new(z as u32, ball_mm * 1e-3, pitch_mm * 1e-3, 0.0).map_err(|e| bad(text, e.to_string()))?;
+    let snapped =
+        BearingGeometry::preset_names().into_iter().filter_map(|name| BearingGeometry::preset(name).ok()).find(|p| {
+            p.rolling_elements() == parsed.rolling_elements()
+                && (p.ball_diameter_m() - parsed.ball_diameter_m()).abs() <= 0.5e-5
+                && (p.pitch_diameter_m() - parsed.pitch_diameter_m()).abs() <= 0.5e-5
+        });
+    Ok(Some(snapped.unwrap_or(parsed)))
+}
+
+/// A preset name, or `Z,ball_mm,pitch_mm[,contact_deg]`.
+pub fn parse_geometry(text: &str) -> Result<BearingGeometry, String> {
+    if !text.contains(',') {
+        return BearingGeometry::preset(text).map_err(|e| e.to_string());
+    }
+    let parts: Vec<&str> = text.split(',').map(str::trim).collect();
+    if !(3..=4).contains(&parts.len()) {
+        return Err("expected a preset name or Z,ball_mm,pitch_mm[,contact_deg]".into());
+    }
+    let number = |i: usize| parts[i].parse::<f64>().map_err(|_| format!("'{}' is not a number", parts[i]));
+    let z: u32 = parts[0].parse().map_err(|_| format!("rolling elements '{}' is not a whole number", parts[0]))?;
+    let contact_deg = if parts.len() == 4 { number(3)? } else { 0.0 };
+    BearingGeometry::new(z, number(1)? * 1e-3, number(2)? * 1e-3, contact_deg.to_radians()).map_err(|e| e.to_string())
+}
+
+struct Row<'a> {
+    manifest: &'a Manifest,
+    entry: &'a ManifestEntry,
+    samples: Vec<f64>,
+    rate: SampleRate,
+    speed: ShaftSpeed,
+    /// Where the part used starts in the record, seconds.
+    offset_s: f64,
+}
+
+/// Read every manifest's rows and cut them into windows with their envelope spectra. See the module docs.
+pub fn load_windows(manifests: &[PathBuf], opts: &LoadOptions, cancel: &AtomicBool) -> Result<LoadedSet, RunError> {
+    if manifests.is_empty() {
+        return Err(RunError::NoManifests);
+    }
+    let mut hasher = Sha256::new();
+    let mut bearing: Option<BearingGeometry> = None;
+    let parsed: Vec<Manifest> = manifests.iter().map(|p| Manifest::load(p)).collect::<Result<_, _>>()?;
+    for manifest in &parsed {
+        if manifest.entries.is_empty() {
+            return Err(RunError::EmptyManifest { manifest: manifest.path.display().to_string() });
+        }
+        hasher.update(manifest.content_hash()?.as_bytes());
+        hasher.update([0u8]);
+        for entry in &manifest.entries {
+            if let Some(found) = row_bearing(manifest, entry)? {
+                match bearing {
+                    Some(earlier) if earlier != found => {
+                        return Err(RunError::BearingConflict {
+                            manifest: manifest.path.display().to_string(),
+                            line: entry.line,
+                            found: Box::new(found),
+                            earlier: Box::new(earlier),
+                        });
+                    }
+                    _ => bearing = Some(found),
+                }
+            }
+        }
+    }
+    let manifest_hash: String = hasher.finalize().iter().map(|b| format!("{b:02x}")).collect();
+
+    // Read the rows' parts first: the target rate depends on every record's rate.
+    let mut rows = Vec::new();
+    for manifest in &parsed {
+        for entry in &manifest.entries {
+            if cancel.load(Ordering::Relaxed) {
+                return Err(RunError::Cancelled);
+            }
+            let recording = manifest.load_recording(entry, &opts.limits)?;
+            let (Some(rate), Some(speed)) = (recording.sample_rate, recording.shaft_speed) else {
+                // load_recording fills both or fails; keep the error path anyway.
+                return Err(row_error(manifest, entry, "sample_rate_hz", "", "is missing".into()));
+            };
+            let range = time_range(manifest, entry, recording.samples.len(), rate)?;
+            let mut samples = recording.samples;
+            samples.truncate(range.end);
+            samples.drain(..range.start);
+            let offset_s = range.start as f64 / rate.hz();
+            rows.push(Row { manifest, entry, samples, rate, speed, offset_s });
+        }
+    }
+    let target_hz =
+        opts.target_sample_rate_hz.unwrap_or_else(|| rows.iter().map(|r| r.rate.hz()).fold(f64::INFINITY, f64::min));
+    let target = SampleRate::new(target_hz).map_err(|source| RunError::TargetRate { target_hz, source })?;
+
+    let mut spectra = Vec::new();
+    let mut info = Vec::new();
+    for row in rows {
+        if cancel.load(Ordering::Relaxed) {
+            return Err(RunError::Cancelled);
+        }
+        let manifest_name = row.manifest.path.display().to_string();
+        let ratio = row.rate.hz() / target.hz();
+        let factor = ratio.round();
+        if factor < 1.0 || (ratio - factor).abs() > 1e-9 * ratio {
+            return Err(RunError::Resample {
+                manifest: manifest_name,
+                line: row.entry.line,
+                file: row.entry.file.clone(),
+                sample_rate_hz: row.rate.hz(),
+                target_hz: target.hz(),
+            });
+        }
+        let offset_s = row.offset_s;
+        let samples = decimate(&row.samples, factor as usize);
+        let ranges = window_ranges(samples.len(), target, opts.window_s).map_err(|source| RunError::Windows {
+            manifest: manifest_name.clone(),
+            line: row.entry.line,
+            file: row.entry.file.clone(),
+            source,
+        })?;
+        let computed: Vec<Result<WindowSpectrum, RunError>> = ranges
+            .par_iter()
+            .map_init(EnvelopeWorkspace::new, |workspace, range| {
+                let start_s = offset_s + range.start as f64 / target.hz();
+                let spectrum = workspace
+                    .envelope_spectrum(&samples[range.clone()], target, row.speed, &BandSelection::WholeBand)
+                    .map_err(|source| RunError::Spectrum {
+                        manifest: manifest_name.clone(),
+                        line: row.entry.line,
+                        file: row.entry.file.clone(),
+                        start_s,
+                        source,
+                    })?;
+                let order_step = spectrum.order_step();
+                let mut normalised = spectrum.normalised;
+                if let Some(keep) = opts.keep_bins {
+                    normalised.truncate(keep.bins(order_step));
+                    normalised.shrink_to_fit();
+                }
+                Ok(WindowSpectrum { normalised, order_step })
+            })
+            .collect();
+        for (range, spectrum) in ranges.iter().zip(computed) {
+            spectra.push(spectrum?);
+            info.push(WindowInfo {
+                label: row.entry.label,
+                group: row.entry.group.clone(),
+                record: format!("{}:{}", manifest_name, row.entry.line),
+                file: row.entry.file.clone(),
+                start_s: offset_s + range.start as f64 / target.hz(),
+                shaft_speed_rpm: row.speed.rpm(),
+                sample_rate_hz: target.hz(),
+            });
+        }
+    }
+    Ok(LoadedSet { spectra, info, manifest_hash, bearing })
+}
+
+/// Settings of [`train_from_manifests`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct TrainOptions {
+    /// Calls of the Bayesian search.
+    pub calls: usize,
+    /// Random initial points among the calls; `None` = half of them (at least 1).
+    pub initial_points: Option<usize>,
+    pub seed: u64,
+    pub window_s: f64,
+    /// The bearing; `None` = the one the manifests state.
+    pub bearing: Option<BearingGeometry>,
+    /// The machine or rig the model is for, free text.
+    pub rig: String,
+    /// Search bounds; `None` = [`SearchBounds::for_bearing`].
+    pub bounds: Option<SearchBounds>,
+    /// Weight of the mean log-loss in the objective (see [`super::search`]).
+    pub tie_break_weight: f64,
+    /// See [`LoadOptions::target_sample_rate_hz`].
+    pub target_sample_rate_hz: Option<f64>,
+}
+
+impl Default for TrainOptions {
+    /// 20 calls (10 random), seed 0, 1 s windows, tie-break weight 0.01, bearing from the manifests.
+    fn default() -> Self {
+        Self {
+            calls: 20,
+            initial_points: None,
+            seed: 0,
+            window_s: 1.0,
+            bearing: None,
+            rig: String::new(),
+            bounds: None,
+            tie_break_weight: 0.01,
+            target_sample_rate_hz: None,
+        }
+    }
+}
+
+/// A trained model with the record of how its parameters were found.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TrainedModel {
+    pub metadata: ModelMetadata,
+    pub pipeline: Pipeline,
+    pub best: CandidateParams,
+    pub history: Vec<CallRecord>,
+    /// The order every band layout of the search had to reach.
+    pub needed_order: f64,
+}
+
+impl TrainedModel {
+    pub fn to_bytes(&self) -> Result<Vec<u8>, ModelFileError> {
+        model_file::to_bytes(&self.metadata, &self.pipeline)
+    }
+
+    pub fn save(&self, path: &Path) -> Result<(), ModelFileError> {
+        model_file::save(path, &self.metadata, &self.pipeline)
+    }
+}
+
+/// The highest order the bands must reach to see every class trained, with its first sideband (module docs).
+pub fn needed_order(orders: &CharacteristicOrders, labels: &[FaultLabel]) -> f64 {
+    labels
+        .iter()
+        .map(|label| match label {
+            FaultLabel::Healthy => 0.0,
+            FaultLabel::OuterRace => orders.bpfo,
+            FaultLabel::InnerRace => orders.bpfi + 1.0,
+            FaultLabel::Ball => orders.two_bsf + orders.ftf,
+        })
+        .fold(0.0, f64::max)
+}
+
+fn range_of(values: impl Iterator<Item = f64>) -> [f64; 2] {
+    values.fold([f64::INFINITY, f64::NEG_INFINITY], |[lo, hi], v| [lo.min(v), hi.max(v)])
+}
+
+/// Load the manifests, search the encoder's and SVM's parameters, fit the best on every window and describe the
+/// model. `progress(calls done, calls total)` is called once before the search and after every call; `cancel` is
+/// honoured while loading and before the final fit.
+pub fn train_from_manifests(
+    manifests: &[PathBuf],
+    opts: &TrainOptions,
+    progress: &(dyn Fn(usize, usize) + Sync),
+    cancel: &AtomicBool,
+) -> Result<TrainedModel, RunError> {
+    // The bounds need the bearing, the bearing may come from the manifests: read them once to find it.
+    let stated = if opts.bearing.is_some() { None } else { manifest_bearing(manifests)? };
+    let bearing = opts.bearing.or(stated).ok_or(RunError::NoBearing)?;
+    let orders = bearing.characteristic_orders();
+    let bounds = opts.bounds.clone().unwrap_or_else(|| SearchBounds::for_bearing(&orders));
+    let load = LoadOptions {
+        window_s: opts.window_s,
+        target_sample_rate_hz: opts.target_sample_rate_hz,
+        keep_bins: Some(KeepBins::for_bounds(&bounds)),
+        limits: ReadLimits::default(),
+    };
+    let loaded = load_windows(manifests, &load, cancel)?;
+    let labels: Vec<FaultLabel> = loaded.info.iter().map(|w| w.label).collect();
+    let mut classes = labels.clone();
+    classes.sort();
+    classes.dedup();
+    if classes.len() < 2 {
+        return Err(RunError::OneClass { label: classes[0] });
+    }
+    let needed = needed_order(&orders, &classes);
+    let set = TrainingSet::new(loaded.spectra, labels, loaded.info.iter().map(|w| w.group.clone()).collect())?;
+    let params = SearchParams {
+        bounds,
+        calls: opts.calls,
+        initial_points: opts.initial_points.unwrap_or((opts.calls / 2).max(1)).min(opts.calls),
+        seed: opts.seed,
+        tie_break_weight: opts.tie_break_weight,
+        needed_order: needed,
+    };
+    progress(0, opts.calls);
+    let result = search(&set, &params, &mut |record| progress(record.call + 1, opts.calls))?;
+    if cancel.load(Ordering::Relaxed) {
+        return Err(RunError::Cancelled);
+    }
+    let (windows_per_label, windows_per_group) = set.counts();
+    let training = TrainingSummary {
+        manifest_hash: loaded.manifest_hash,
+        windows_per_label,
+        windows_per_group,
+        window_s: opts.window_s,
+        shaft_speed_rpm_range: range_of(loaded.info.iter().map(|w| w.shaft_speed_rpm)),
+        sample_rate_hz_range: range_of(loaded.info.iter().map(|w| w.sample_rate_hz)),
+    };
+    let created_at = format!("{:.0}", jiff::Timestamp::now());
+    let metadata =
+        ModelMetadata::new(&result.pipeline, bearing, opts.rig.clone(), training, result.best_scores, created_at);
+    Ok(TrainedModel {
+        metadata,
+        pipeline: result.pipeline,
+        best: result.best,
+        history: result.history,
+        needed_order: needed,
+    })
+}
+
+/// The bearing the manifests state, checking that they agree.
+fn manifest_bearing(manifests: &[PathBuf]) -> Result<Option<BearingGeometry>, RunError> {
+    let mut bearing: Option<BearingGeometry> = None;
+    for path in manifests {
+        let manifest = Manifest::load(path)?;
+        for entry in &manifest.entries {
+            if let Some(found) = row_bearing(&manifest, entry)? {
+                match bearing {
+                    Some(earlier) if earlier != found => {
+                        return Err(RunError::BearingConflict {
+                            manifest: manifest.path.display().to_string(),
+                            line: entry.line,
+                            found: Box::new(found),
+                            earlier: Box::new(earlier),
+                        });
+                    }
+                    _ => bearing = Some(found),
+                }
+            }
+        }
+    }
+    Ok(bearing)
+}
+
+/// Settings of [`evaluate_manifests`].
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct EvaluateOptions {
+    /// Window length; `None` = the model's training window.
+    pub window_s: Option<f64>,
+    /// Rate records are decimated to; `None` = the model's training rate when it had one, else each set's lowest.
+    pub target_sample_rate_hz: Option<f64>,
+}
+
+/// One record's windows and their majority verdict.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RecordVerdict {
+    pub record: String,
+    pub file: String,
+    pub group: String,
+    pub label: FaultLabel,
+    pub shaft_speed_rpm: f64,
+    pub windows: usize,
+    /// Windows diagnosed as the true label (0 for a label the model does not know).
+    pub correct_windows: usize,
+    /// The label most windows got.
+    pub majority: FaultLabel,
+    /// Whether the label is one of the model's classes.
+    pub known_label: bool,
+}
+
+/// Everything `spall evaluate` reports.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EvaluationReport {
+    pub model_classes: Vec<FaultLabel>,
+    pub window_s: f64,
+    pub sample_rate_hz: f64,
+    pub windows: usize,
+    /// Window scores; `per_key` is per group.
+    pub overall: Evaluation,
+    pub per_rpm: BTreeMap<String, KeyScore>,
+    /// Records with a known label whose majority verdict is right, and how many there are.
+    pub per_file: KeyScore,
+    pub files: Vec<RecordVerdict>,
+}
+
+impl EvaluationReport {
+    pub fn confusion(&self) -> &ConfusionMatrix {
+        &self.overall.confusion
+    }
+}
+
+/// Diagnose every window of the manifests with the model and score the diagnoses (module docs).
+pub fn evaluate_manifests(
+    metadata: &ModelMetadata,
+    pipeline: &Pipeline,
+    manifests: &[PathBuf],
+    opts: &EvaluateOptions,
+    cancel: &AtomicBool,
+) -> Result<EvaluationReport, RunError> {
+    let window_s = opts.window_s.unwrap_or(metadata.training.window_s);
+    let [rate_lo, rate_hi] = metadata.training.sample_rate_hz_range;
+    let target = opts.target_sample_rate_hz.or((rate_lo == rate_hi).then_some(rate_lo));
+    let load = LoadOptions { window_s, target_sample_rate_hz: target, keep_bins: None, limits: ReadLimits::default() };
+    let loaded = load_windows(manifests, &load, cancel)?;
+    let encoder = pipeline.encoder();
+    let rows: Vec<Vec<f64>> = loaded
+        .spectra
+        .par_iter()
+        .map(|w| Ok(encoder.encode_normalised(&w.normalised, w.order_step)?.features))
+        .collect::<Result<_, ClassifierError>>()?;
+    let diagnoses: Vec<Diagnosis> = pipeline.predict_features_rows(&rows)?;
+    let truth: Vec<FaultLabel> = loaded.info.iter().map(|w| w.label).collect();
+    let predicted: Vec<FaultLabel> = diagnoses.iter().map(|d| d.label).collect();
+    let classes = pipeline.classes();
+    let groups: Vec<String> = loaded.info.iter().map(|w| w.group.clone()).collect();
+    let rpms: Vec<String> = loaded.info.iter().map(|w| format!("{:.0}", w.shaft_speed_rpm)).collect();
+    let overall = evaluate(classes, &truth, &predicted, &groups)?;
+    let per_rpm = evaluate(classes, &truth, &predicted, &rpms)?.per_key;
+    let records: Vec<String> = loaded.info.iter().map(|w| w.record.clone()).collect();
+    let votes = majority_vote(&records, &diagnoses)?;
+    let mut files: Vec<RecordVerdict> = Vec::new();
+    let mut index: BTreeMap<&str, usize> = BTreeMap::new();
+    for (i, w) in loaded.info.iter().enumerate() {
+        let k = *index.entry(&w.record).or_insert_with(|| {
+            files.push(RecordVerdict {
+                record: w.record.clone(),
+                file: w.file.clone(),
+                group: w.group.clone(),
+                label: w.label,
+                shaft_speed_rpm: w.shaft_speed_rpm,
+                windows: 0,
+                correct_windows: 0,
+                majority: votes[&w.record],
+                known_label: classes.contains(&w.label),
+            });
+            files.len() - 1
+        });
+        files[k].windows += 1;
+        files[k].correct_windows += usize::from(predicted[i] == w.label);
+    }
+    let known: Vec<&RecordVerdict> = files.iter().filter(|f| f.known_label).collect();
+    let per_file = KeyScore { correct: known.iter().filter(|f| f.majority == f.label).count(), total: known.len() };
+    Ok(EvaluationReport {
+        model_classes: classes.to_vec(),
+        window_s,
+        sample_rate_hz: loaded.info.first().map_or(0.0, |w| w.sample_rate_hz),
+        windows: loaded.len(),
+        overall,
+        per_rpm,
+        per_file,
+        files,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn kept_bins_cover_every_encoder_of_the_bounds() {
+        let bounds =
+            SearchBounds::for_bearing(&BearingGeometry::preset("6205-cwru-de").unwrap().characteristic_orders());
+        let keep = KeepBins::for_bounds(&bounds);
+        for order_step in [1.0 / 29.95, 0.5 / 29.95, 0.02, 0.1] {
+            let kept = keep.bins(order_step);
+            for span in [bounds.span_orders[0], 0.5, bounds.span_orders[1]] {
+                for n in [bounds.n_features[0], bounds.n_features[1]] {
+                    for overlap in [bounds.overlap[0], 0.0, bounds.overlap[1]] {
+                        let encoder = crate::features::EncoderParams::new(span, n, overlap).check().unwrap();
+                        let Ok(layout) = encoder.layout(order_step) else { continue };
+                        assert!(
+                            layout.bins_needed() <= kept,
+                            "step {order_step} span {span} n {n} overlap {overlap}: {} > {kept}",
+                            layout.bins_needed()
+                        );
+                    }
+                }
+            }
+            let largest =
+                crate::features::EncoderParams::new(bounds.span_orders[1], bounds.n_features[1], bounds.overlap[0]);
+            assert_eq!(largest.check().unwrap().layout(order_step).unwrap().bins_needed(), kept, "step {order_step}");
+        }
+    }
+
+    #[test]
+    fn decimation_keeps_a_tone_below_the_new_nyquist_and_removes_one_above() {
+        let fs = 48_000.0;
+        let n = 4800;
+        let tone = |f: f64| (0..n).map(|i| (std::f64::consts::TAU * f * i as f64 / fs).sin()).collect::<Vec<f64>>();
+        let low = decimate(&tone(1000.0), 4);
+        assert_eq!(low.len(), 1200);
+        for (i, v) in low.iter().enumerate() {
+            let expected = (std::f64::consts::TAU * 1000.0 * (4 * i) as f64 / fs).sin();
+            assert!((v - expected).abs() < 1e-9, "sample {i}: {v} vs {expected}");
+        }
+        let high = decimate(&tone(9000.0), 4);
+        assert!(high.iter().all(|v| v.abs() < 1e-9), "9 kHz is above the 6 kHz Nyquist of 12 kHz");
+    }
+
+    #[test]
+    fn needed_order_reaches_the_first_sideband_of_each_class() {
+        let orders = BearingGeometry::preset("6205-cwru-de").unwrap().characteristic_orders();
+        use FaultLabel::{Ball, Healthy, InnerRace, OuterRace};
+        assert_eq!(needed_order(&orders, &[Healthy]), 0.0);
+        assert_eq!(needed_order(&orders, &[Healthy, OuterRace]), orders.bpfo);
+        assert_eq!(needed_order(&orders, &[Healthy, OuterRace, InnerRace]), orders.bpfi + 1.0);
+        assert!(needed_order(&orders, &[Ball]) > orders.two_bsf);
+    }
+
+    #[test]
+    fn geometry_text_parses_presets_numbers_and_cwru_free_text() {
+        assert_eq!(parse_geometry("6205-cwru-de").unwrap(), BearingGeometry::preset("6205-cwru-de").unwrap());
+        assert!(parse_geometry("9,7.94,39.04").is_ok());
+        assert!(parse_geometry("9,x,39").unwrap_err().contains("'x'"));
+        let manifest =
+            Manifest { path: "m.csv".into(), root: ".".into(), extra_columns: vec!["bearing".into()], entries: vec![] };
+        let mut entry = ManifestEntry::new("f.mat", FaultLabel::Healthy, "g");
+        entry.metadata = vec![("bearing".into(), "6205-2RS JEM SKF (Z=9, ball 7.94 mm, pitch 39.04 mm)".into())];
+        assert_eq!(row_bearing(&manifest, &entry).unwrap(), Some(BearingGeometry::preset("6205-cwru-de").unwrap()));
+        entry.metadata = vec![("bearing".into(), "some bearing".into())];
+        assert_eq!(row_bearing(&manifest, &entry).unwrap(), None);
+    }
+}
