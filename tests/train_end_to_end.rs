@@ -87,7 +87,8 @@ fn train_save_load_evaluate_learns_the_synthetic_classes() {
     let train = write_set(dir.path(), "train", &CLASSES, 2, 1, true);
     let calls = std::sync::Mutex::new(Vec::new());
     let progress = |done: usize, total: usize| calls.lock().unwrap().push((done, total));
-    let model = train_from_manifests(&[train.clone()], &options(), &progress, &AtomicBool::new(false)).unwrap();
+    let model =
+        train_from_manifests(std::slice::from_ref(&train), &options(), &progress, &AtomicBool::new(false)).unwrap();
     assert_eq!(*calls.lock().unwrap(), (0..=6).map(|d| (d, 6)).collect::<Vec<_>>());
     assert_eq!(model.history.len(), 6);
     assert_eq!(model.metadata.classes, CLASSES.to_vec());
@@ -142,7 +143,7 @@ fn start_and_end_columns_select_the_windows_of_that_stretch() {
          h.npy,healthy,c,1200,12000,,1,4\n",
     )
     .unwrap();
-    let set = load_windows(&[manifest.clone()], &LoadOptions::default(), &AtomicBool::new(false)).unwrap();
+    let set = load_windows(std::slice::from_ref(&manifest), &LoadOptions::default(), &AtomicBool::new(false)).unwrap();
     let starts =
         |group: &str| -> Vec<f64> { set.info.iter().filter(|w| w.group == group).map(|w| w.start_s).collect() };
     assert_eq!(starts("a"), vec![0.0, 1.0], "0-2.5 s: two whole windows");
@@ -154,7 +155,7 @@ fn start_and_end_columns_select_the_windows_of_that_stretch() {
     assert_eq!(set.info[2].record, format!("{m}:3"));
     // The same windows, bit for bit, as cutting the stretch by hand.
     let half = LoadOptions { window_s: 0.5, ..LoadOptions::default() };
-    let halves = load_windows(&[manifest.clone()], &half, &AtomicBool::new(false)).unwrap();
+    let halves = load_windows(std::slice::from_ref(&manifest), &half, &AtomicBool::new(false)).unwrap();
     assert_eq!(halves.info.iter().filter(|w| w.group == "a").count(), 5);
 
     for (row, column, needle) in [
@@ -187,8 +188,9 @@ fn manifest_and_bearing_errors_name_the_line() {
     )
     .unwrap();
     let opts = TrainOptions { bearing: Some(BearingGeometry::preset("6205-cwru-de").unwrap()), ..options() };
-    let text =
-        train_from_manifests(&[bad.clone()], &opts, &|_, _| {}, &AtomicBool::new(false)).unwrap_err().to_string();
+    let text = train_from_manifests(std::slice::from_ref(&bad), &opts, &|_, _| {}, &AtomicBool::new(false))
+        .unwrap_err()
+        .to_string();
     assert!(text.contains("bad.csv") && text.contains("line 3") && text.contains("cracked"), "{text}");
 
     std::fs::write(&bad, "file,label,group,rpm,sample_rate_hz,channel\nmissing.npy,healthy,g,1200,12000,\n").unwrap();
@@ -275,7 +277,7 @@ fn faster_records_are_decimated_to_the_lowest_rate_and_odd_rates_refused() {
     let header = "file,label,group,rpm,sample_rate_hz,channel\n";
     std::fs::write(&manifest, format!("{header}fast.npy,healthy,a,1800,48000,\nslow.npy,healthy,b,1800,12000,\n"))
         .unwrap();
-    let set = load_windows(&[manifest.clone()], &LoadOptions::default(), &AtomicBool::new(false)).unwrap();
+    let set = load_windows(std::slice::from_ref(&manifest), &LoadOptions::default(), &AtomicBool::new(false)).unwrap();
     assert_eq!(set.len(), 4);
     assert!(set.info.iter().all(|w| w.sample_rate_hz == 12_000.0));
     assert!(set.spectra.iter().all(|s| s.normalised.len() == 6001), "1 s at 12 kHz: bins 0..=6000");
