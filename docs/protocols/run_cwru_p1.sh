@@ -1,18 +1,30 @@
 #!/bin/sh
 # Protocol 1 (nested cross-validation on real CWRU drive-end data only): every figure of docs/results.md's
-# protocol-1 section. Run from docs/protocols/ after `cargo build --release`; about 10 s on 2 cores.
+# protocol-1 section. Run from docs/protocols/ after `cargo build --release`; well under a minute on 2 cores.
 # Usage: sh run_cwru_p1.sh [OUT_DIR]   (default /tmp/spall-p1)
 set -e
 OUT=${1:-/tmp/spall-p1}
 SPALL=${SPALL:-../../target/release/spall}
 mkdir -p "$OUT"
-for W in 1 0.5; do
+# name | window_s | extra train arguments
+CONFIGS="w1-s0|1|--seed 0
+w0.5-s0|0.5|--seed 0
+w1-s1|1|--seed 1
+w1-s2|1|--seed 2
+w0.5-s1|0.5|--seed 1
+w0.5-s2|0.5|--seed 2
+w1-thesis|1|--seed 0 --bounds thesis-bounds.json
+w0.5-thesis|0.5|--seed 0 --bounds thesis-bounds.json
+w1-tb0|1|--seed 0 --tie-break-weight 0
+w0.5-tb0|0.5|--seed 0 --tie-break-weight 0"
+echo "$CONFIGS" | while IFS='|' read -r NAME W EXTRA; do
   for K in 007 014 021; do
-    "$SPALL" train --data cwru-p1-hold$K-train.csv --out "$OUT/hold$K-w$W.spall" --calls 20 --seed 0 \
-      --window-s $W --rig "CWRU drive end (12 kHz faults, healthy decimated from 48 kHz)" \
-      > "$OUT/hold$K-w$W-train.json"
-    "$SPALL" evaluate --model "$OUT/hold$K-w$W.spall" --data cwru-p1-hold$K-test.csv \
-      --json "$OUT/hold$K-w$W-eval.json" > "$OUT/hold$K-w$W-eval.txt"
+    # shellcheck disable=SC2086
+    "$SPALL" train --data cwru-p1-hold$K-train.csv --out "$OUT/hold$K-$NAME.spall" --calls 20 --window-s "$W" \
+      --rig "CWRU drive end (12 kHz faults, healthy decimated from 48 kHz)" $EXTRA \
+      > "$OUT/hold$K-$NAME-train.json" 2> /dev/null
+    "$SPALL" evaluate --model "$OUT/hold$K-$NAME.spall" --data cwru-p1-hold$K-test.csv \
+      --json "$OUT/hold$K-$NAME-eval.json" > "$OUT/hold$K-$NAME-eval.txt"
   done
+  python3 summarise_p1.py "$OUT" "$NAME"
 done
-python3 summarise_p1.py "$OUT"

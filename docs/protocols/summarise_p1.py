@@ -1,23 +1,26 @@
-"""Per-fold and overall (summed confusion matrices) figures of protocol 1 from run_cwru_p1.sh's JSON output."""
+"""Per-fold and overall figures of one protocol-1 configuration from run_cwru_p1.sh's JSON output.
+
+Overall = the three folds' confusion matrices summed (the healthy test half is scored in every fold, so its
+windows count three times)."""
 import json
 import sys
 
-out = sys.argv[1]
-for w in ["1", "0.5"]:
-    total = None
-    print(f"## window {w} s")
-    for k in ["007", "014", "021"]:
-        e = json.load(open(f"{out}/hold{k}-w{w}-eval.json"))
-        t = json.load(open(f"{out}/hold{k}-w{w}-train.json"))
-        c = e["overall"]["confusion"]
-        m = c["counts"]
-        total = m if total is None else [[a + b for a, b in zip(r, s)] for r, s in zip(total, m)]
-        unk = e["overall"]["unknown_labels"]
-        print(f"hold-out {k}: acc {100*e['overall']['accuracy']:.1f} %, balanced {100*e['overall']['balanced_accuracy']:.1f} %,"
-              f" files {e['per_file']['correct']}/{e['per_file']['total']}, confusion {m} ({c['classes']}),"
-              f" inner CV error {t['cross_validation']['mean_error']:.3f}, unknown {unk}")
-        print(f"   best {json.dumps(t['best'])}")
-    n = sum(map(sum, total))
-    acc = sum(total[i][i] for i in range(len(total))) / n
-    bal = sum(total[i][i] / sum(total[i]) for i in range(len(total)) if sum(total[i])) / len(total)
-    print(f"overall: acc {100*acc:.1f} %, balanced {100*bal:.1f} %, confusion {total}, {n} windows")
+out, name = sys.argv[1], sys.argv[2]
+total = None
+print(f"## {name}")
+for k in ["007", "014", "021"]:
+    e = json.load(open(f"{out}/hold{k}-{name}-eval.json"))
+    t = json.load(open(f"{out}/hold{k}-{name}-train.json"))
+    m = e["overall"]["confusion"]["counts"]
+    total = m if total is None else [[a + b for a, b in zip(r, s)] for r, s in zip(total, m)]
+    unk = {lab: by for lab, by in e["overall"]["unknown_labels"].items()}
+    b = t["best"]
+    kern = b["svm"]["kernel"]
+    print(f"| {k} | {100*e['overall']['accuracy']:.1f} | {100*e['overall']['balanced_accuracy']:.1f} | {m} |"
+          f" {e['per_file']['correct']}/{e['per_file']['total']} | {t['cross_validation']['mean_error']:.3f} |"
+          f" span {b['encoder']['span_orders']:.2f}, N {b['encoder']['n_features']}, overlap {b['encoder']['overlap']:.2f},"
+          f" {json.dumps(kern)}, C {b['svm']['c']:.2f} | {json.dumps(unk)} |")
+n = sum(map(sum, total))
+acc = sum(total[i][i] for i in range(len(total))) / n
+bal = sum(total[i][i] / sum(total[i]) for i in range(len(total)) if sum(total[i])) / len(total)
+print(f"| overall | {100*acc:.1f} | {100*bal:.1f} | {total} | | | {n} windows | |")

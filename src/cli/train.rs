@@ -11,7 +11,7 @@ use serde::Serialize;
 use crate::training::run::{
     evaluate_manifests, parse_geometry, train_from_manifests, EvaluateOptions, EvaluationReport, TrainOptions,
 };
-use crate::training::search::CandidateParams;
+use crate::training::search::{CandidateParams, SearchBounds};
 
 #[derive(Debug, clap::Args)]
 pub struct TrainArgs {
@@ -42,6 +42,12 @@ pub struct TrainArgs {
     /// Rate every record is decimated to before windowing (default: the lowest rate of the set).
     #[arg(long = "sample-rate-hz")]
     pub sample_rate_hz: Option<f64>,
+    /// Search bounds as a JSON file (the fields of `SearchBounds`); default: the thesis' ranges for the bearing.
+    #[arg(long)]
+    pub bounds: Option<PathBuf>,
+    /// Weight of the mean inner log-loss added to the mean inner error in the search objective.
+    #[arg(long = "tie-break-weight", default_value_t = 0.01)]
+    pub tie_break_weight: f64,
 }
 
 #[derive(Debug, clap::Args)]
@@ -112,6 +118,16 @@ pub fn train(args: &TrainArgs, out: &mut dyn Write) -> anyhow::Result<()> {
         .as_deref()
         .map(|g| parse_geometry(g).map_err(|reason| anyhow::anyhow!("--geometry '{g}': {reason}")))
         .transpose()?;
+    let bounds = match &args.bounds {
+        None => None,
+        Some(path) => {
+            let text = std::fs::read_to_string(path).with_context(|| format!("--bounds {}", path.display()))?;
+            Some(
+                serde_json::from_str::<SearchBounds>(&text)
+                    .with_context(|| format!("--bounds {}: not a valid set of search bounds", path.display()))?,
+            )
+        }
+    };
     let opts = TrainOptions {
         calls: args.calls,
         seed: args.seed,
@@ -119,6 +135,8 @@ pub fn train(args: &TrainArgs, out: &mut dyn Write) -> anyhow::Result<()> {
         bearing,
         rig: args.rig.clone(),
         target_sample_rate_hz: args.sample_rate_hz,
+        bounds,
+        tie_break_weight: args.tie_break_weight,
         ..TrainOptions::default()
     };
     let terminal = std::io::stderr().is_terminal();
