@@ -194,8 +194,19 @@ fn manifest_and_bearing_errors_name_the_line() {
     assert!(text.contains("bad.csv") && text.contains("line 3") && text.contains("cracked"), "{text}");
 
     std::fs::write(&bad, "file,label,group,rpm,sample_rate_hz,channel\nmissing.npy,healthy,g,1200,12000,\n").unwrap();
-    let text = train_from_manifests(&[bad], &opts, &|_, _| {}, &AtomicBool::new(false)).unwrap_err().to_string();
+    let text = train_from_manifests(std::slice::from_ref(&bad), &opts, &|_, _| {}, &AtomicBool::new(false))
+        .unwrap_err()
+        .to_string();
     assert!(text.contains("line 2") && text.contains("missing.npy"), "{text}");
+
+    std::fs::write(
+        &bad,
+        "file,label,group,rpm,sample_rate_hz,channel,geometry\ntrain-healthy-0.npy,healthy,g,1157,12000,,6205-cwru-de\n\
+         train-outer_race-0.npy,outer_race,h,1157,12000,,6203\n",
+    )
+    .unwrap();
+    let err = train_from_manifests(&[bad], &options(), &|_, _| {}, &AtomicBool::new(false)).unwrap_err();
+    assert!(matches!(err, RunError::BearingConflict { line: 3, .. }), "{err}");
 
     let cancelled = AtomicBool::new(true);
     let train = dir.path().join("train.csv");

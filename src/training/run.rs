@@ -336,13 +336,27 @@ struct Row<'a> {
     offset_s: f64,
 }
 
+/// Read a row's recording and keep the part its `start_s`/`end_s` select.
+fn read_row<'a>(manifest: &'a Manifest, entry: &'a ManifestEntry, limits: &ReadLimits) -> Result<Row<'a>, RunError> {
+    let recording = manifest.load_recording(entry, limits)?;
+    let (Some(rate), Some(speed)) = (recording.sample_rate, recording.shaft_speed) else {
+        // load_recording fills both or fails; keep the error path anyway.
+        return Err(row_error(manifest, entry, "sample_rate_hz", "", "is missing".into()));
+    };
+    let range = time_range(manifest, entry, recording.samples.len(), rate)?;
+    let mut samples = recording.samples;
+    samples.truncate(range.end);
+    samples.drain(..range.start);
+    let offset_s = range.start as f64 / rate.hz();
+    Ok(Row { manifest, entry, samples, rate, speed, offset_s })
+}
+
 /// Read every manifest's rows and cut them into windows with their envelope spectra. See the module docs.
 pub fn load_windows(manifests: &[PathBuf], opts: &LoadOptions, cancel: &AtomicBool) -> Result<LoadedSet, RunError> {
     if manifests.is_empty() {
         return Err(RunError::NoManifests);
     }
     let mut hasher = Sha256::new();
-    let mut bearing: Option<BearingGeometry> = None;
     let parsed: Vec<Manifest> = manifests.iter().map(|p| Manifest::load(p)).collect::<Result<_, _>>()?;
     for manifest in &parsed {
         if manifest.entries.is_empty() {
@@ -350,54 +364,36 @@ pub fn load_windows(manifests: &[PathBuf], opts: &LoadOptions, cancel: &AtomicBo
         }
         hasher.update(manifest.content_hash()?.as_bytes());
         hasher.update([0u8]);
-        for entry in &manifest.entries {
-            if let Some(found) = row_bearing(manifest, entry)? {
-                match bearing {
-                    Some(earlier) if earlier != found => {
-                        return Err(RunError::BearingConflict {
-                            manifest: manifest.path.display().to_string(),
-                            line: entry.line,
-                            found: Box::new(found),
-                            earlier: Box::new(earlier),
-                        });
-                    }
-                    _ => bearing = Some(found),
-                }
-            }
-        }
     }
     let manifest_hash: String = hasher.finalize().iter().map(|b| format!("{b:02x}")).collect();
 
-    // Read the rows' parts first: the target rate depends on every record's rate.
-    let mut rows = Vec::new();
-    for manifest in &parsed {
-        for entry in &manifest.entries {
-            if cancel.load(Ordering::Relaxed) {
-                return Err(RunError::Cancelled);
+    // The lowest rate of the set: from the manifest where a row states it (a file that disagrees is refused when
+    // read), else from the file, read once more below; only one record is held in memory at a time.
+    let target_hz = match opts.target_sample_rate_hz {
+        Some(hz) => hz,
+        None => {
+            let mut lowest = f64::INFINITY;
+            for manifest in &parsed {
+                for entry in &manifest.entries {
+                    let hz = match entry.sample_rate {
+                        Some(rate) => rate.hz(),
+                        None => read_row(manifest, entry, &opts.limits)?.rate.hz(),
+                    };
+                    lowest = lowest.min(hz);
+                }
             }
-            let recording = manifest.load_recording(entry, &opts.limits)?;
-            let (Some(rate), Some(speed)) = (recording.sample_rate, recording.shaft_speed) else {
-                // load_recording fills both or fails; keep the error path anyway.
-                return Err(row_error(manifest, entry, "sample_rate_hz", "", "is missing".into()));
-            };
-            let range = time_range(manifest, entry, recording.samples.len(), rate)?;
-            let mut samples = recording.samples;
-            samples.truncate(range.end);
-            samples.drain(..range.start);
-            let offset_s = range.start as f64 / rate.hz();
-            rows.push(Row { manifest, entry, samples, rate, speed, offset_s });
+            lowest
         }
-    }
-    let target_hz =
-        opts.target_sample_rate_hz.unwrap_or_else(|| rows.iter().map(|r| r.rate.hz()).fold(f64::INFINITY, f64::min));
+    };
     let target = SampleRate::new(target_hz).map_err(|source| RunError::TargetRate { target_hz, source })?;
 
     let mut spectra = Vec::new();
     let mut info = Vec::new();
-    for row in rows {
+    for (manifest, entry) in parsed.iter().flat_map(|m| m.entries.iter().map(move |e| (m, e))) {
         if cancel.load(Ordering::Relaxed) {
             return Err(RunError::Cancelled);
         }
+        let row = read_row(manifest, entry, &opts.limits)?;
         let manifest_name = row.manifest.path.display().to_string();
         let ratio = row.rate.hz() / target.hz();
         let factor = ratio.round();
@@ -453,6 +449,7 @@ pub fn load_windows(manifests: &[PathBuf], opts: &LoadOptions, cancel: &AtomicBo
             });
         }
     }
+    let bearing = stated_bearing(&parsed)?;
     Ok(LoadedSet { spectra, info, manifest_hash, bearing })
 }
 
@@ -542,7 +539,12 @@ pub fn train_from_manifests(
     cancel: &AtomicBool,
 ) -> Result<TrainedModel, RunError> {
     // The bounds need the bearing, the bearing may come from the manifests: read them once to find it.
-    let stated = if opts.bearing.is_some() { None } else { manifest_bearing(manifests)? };
+    let stated = if opts.bearing.is_some() {
+        None
+    } else {
+        let parsed: Vec<Manifest> = manifests.iter().map(|p| Manifest::load(p)).collect::<Result<_, _>>()?;
+        stated_bearing(&parsed)?
+    };
     let bearing = opts.bearing.or(stated).ok_or(RunError::NoBearing)?;
     let orders = bearing.characteristic_orders();
     let bounds = opts.bounds.clone().unwrap_or_else(|| SearchBounds::for_bearing(&orders));
@@ -597,12 +599,11 @@ pub fn train_from_manifests(
 }
 
 /// The bearing the manifests state, checking that they agree.
-fn manifest_bearing(manifests: &[PathBuf]) -> Result<Option<BearingGeometry>, RunError> {
+fn stated_bearing(manifests: &[Manifest]) -> Result<Option<BearingGeometry>, RunError> {
     let mut bearing: Option<BearingGeometry> = None;
-    for path in manifests {
-        let manifest = Manifest::load(path)?;
+    for manifest in manifests {
         for entry in &manifest.entries {
-            if let Some(found) = row_bearing(&manifest, entry)? {
+            if let Some(found) = row_bearing(manifest, entry)? {
                 match bearing {
                     Some(earlier) if earlier != found => {
                         return Err(RunError::BearingConflict {
