@@ -17,7 +17,8 @@
 //! - [`formats`]: `.mat` (level 5), Paderborn and CWRU layouts, WAV, CSV, `.npy`, the dataset manifest.
 //! - [`classifier`]: standard scaler, SVM (libsvm-rs) with calibrated probabilities, the fitted `Pipeline`.
 //! - [`model_file`]: the `.spall` model file (magic, version, JSON metadata, postcard payload, CRC-32).
-//! - [`training`]: windows, leave-one-group-out CV, Bayesian optimisation (GP + gp_hedge), search, evaluation.
+//! - [`training`]: windows, leave-one-group-out CV, Bayesian optimisation (GP + gp_hedge), search, evaluation;
+//!   `training::run` goes from manifests to a model file and from a model and manifests to scores.
 //! - [`cli`]: the `spall` command line, a thin layer over the modules above.
 
 pub mod bearing;
