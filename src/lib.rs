@@ -16,6 +16,8 @@
 //! - [`features`]: the order-band max encoder of thesis eq. 60-64.
 //! - [`formats`]: `.mat` (level 5), Paderborn and CWRU layouts, WAV, CSV, `.npy`, the dataset manifest.
 //! - [`cli`]: the `spall` command line, a thin layer over the modules above.
+//! - [`http`] (axum) and [`jobs`] (a bounded worker pool with persisted records): the service layer, the only
+//!   async code; CPU work runs on a rayon pool or the job workers, never on the runtime's threads.
 
 pub mod bearing;
 pub mod cli;
@@ -23,3 +25,5 @@ pub mod domain;
 pub mod dsp;
 pub mod features;
 pub mod formats;
+pub mod http;
+pub mod jobs;

@@ -1,0 +1,668 @@
+openapi: 3.1.0
+info:
+  title: spall
+  version: 0.1.0
+  summary: Rolling-element bearing diagnosis from vibration.
+  description: |
+    Send raw housing acceleration and the shaft speed; spall answers healthy / outer-race fault / inner-race fault
+    (and ball fault for models trained with it) with per-class scores and the physical evidence behind them.
+
+    Every failure has the same JSON body, `{"error": {"code": "...", "message": "...", "field": "..."}}`, and every
+    response carries an `x-request-id` header. Admin routes need `Authorization: Bearer <SPALL_ADMIN_TOKEN>`.
+  license:
+    name: MIT OR Apache-2.0
+servers:
+  - url: http://127.0.0.1:8080
+tags:
+  - name: diagnosis
+  - name: models
+  - name: jobs
+  - name: operations
+paths:
+  /v1/diagnose:
+    post:
+      tags: [diagnosis]
+      operationId: diagnose
+      summary: Diagnose one record of housing acceleration.
+      description: |
+        JSON body with the samples, or a binary body (`application/octet-stream`, little-endian f32 samples) with the
+        same fields as query parameters. The record is cut into non-overlapping windows of `window_s` (default: the
+        model's training window); each window is diagnosed and the record's scores are the mean of the windows'.
+      parameters:
+        - $ref: '#/components/parameters/SampleRateQuery'
+        - $ref: '#/components/parameters/ShaftSpeedRpmQuery'
+        - $ref: '#/components/parameters/ShaftSpeedHzQuery'
+        - $ref: '#/components/parameters/ModelQuery'
+        - $ref: '#/components/parameters/WindowQuery'
+        - $ref: '#/components/parameters/IncludeQuery'
+      requestBody:
+        required: true
+        content:
+          application/json:
+            schema:
+              $ref: '#/components/schemas/DiagnoseRequest'
+          application/octet-stream:
+            schema:
+              type: string
+              format: binary
+              description: Little-endian IEEE 754 f32 samples; the length must be a multiple of 4 bytes.
+      responses:
+        '200':
+          description: The diagnosis.
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/Diagnosis'
+        '400': { $ref: '#/components/responses/BadRequest' }
+        '404': { $ref: '#/components/responses/NotFound' }
+        '413': { $ref: '#/components/responses/TooLarge' }
+        '415': { $ref: '#/components/responses/UnsupportedMedia' }
+        '422': { $ref: '#/components/responses/Unprocessable' }
+        '503': { $ref: '#/components/responses/Unavailable' }
+  /v1/diagnose/files:
+    post:
+      tags: [diagnosis]
+      operationId: diagnoseFiles
+      summary: Diagnose a batch of recording files.
+      description: |
+        Multipart form: one or more `file` parts (.mat, Paderborn and CWRU layouts, .wav, .csv, .npy), and optional
+        fields `shaft_speed_rpm`, `sample_rate_hz`, `channel`, `model`, `window_s` for files that do not carry them.
+        One result per file in upload order; a bad file gets its own error entry and does not fail the others.
+      parameters:
+        - $ref: '#/components/parameters/IncludeQuery'
+      requestBody:
+        required: true
+        content:
+          multipart/form-data:
+            schema:
+              type: object
+              properties:
+                file:
+                  type: array
+                  items:
+                    type: string
+                    format: binary
+                shaft_speed_rpm:
+                  type: number
+                sample_rate_hz:
+                  type: number
+                channel:
+                  type: string
+                model:
+                  type: string
+                window_s:
+                  type: number
+      responses:
+        '200':
+          description: One entry per uploaded file, in upload order.
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/BatchResult'
+        '400': { $ref: '#/components/responses/BadRequest' }
+        '404': { $ref: '#/components/responses/NotFound' }
+        '413': { $ref: '#/components/responses/TooLarge' }
+        '415': { $ref: '#/components/responses/UnsupportedMedia' }
+        '422': { $ref: '#/components/responses/Unprocessable' }
+        '503': { $ref: '#/components/responses/Unavailable' }
+  /v1/models:
+    get:
+      tags: [models]
+      operationId: listModels
+      summary: The loaded models and which one is the default.
+      responses:
+        '200':
+          description: The models.
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ModelList'
+  /v1/models/{id}:
+    get:
+      tags: [models]
+      operationId: getModel
+      summary: One loaded model's metadata.
+      parameters:
+        - $ref: '#/components/parameters/ModelId'
+      responses:
+        '200':
+          description: The model.
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ModelSummary'
+        '400': { $ref: '#/components/responses/BadRequest' }
+        '404': { $ref: '#/components/responses/NotFound' }
+  /v1/admin/models/{id}:
+    put:
+      tags: [models]
+      operationId: putModel
+      summary: Upload a `.spall` model, validate it, and swap it in atomically.
+      description: |
+        The file is checked completely (format, checksum, metadata) and a diagnosis is run on a built-in reference
+        signal before it replaces any model; in-flight requests finish on the model they started with. It is written
+        to the models folder (temporary file, fsync, rename). `?default=true` makes it the default.
+      security:
+        - adminToken: []
+      parameters:
+        - $ref: '#/components/parameters/ModelId'
+        - name: default
+          in: query
+          required: false
+          schema:
+            type: boolean
+      requestBody:
+        required: true
+        content:
+          application/octet-stream:
+            schema:
+              type: string
+              format: binary
+      responses:
+        '200':
+          description: An existing model was replaced.
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ModelSummary'
+        '201':
+          description: A new model was loaded.
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ModelSummary'
+        '400': { $ref: '#/components/responses/BadRequest' }
+        '401': { $ref: '#/components/responses/Unauthorized' }
+        '403': { $ref: '#/components/responses/Forbidden' }
+        '413': { $ref: '#/components/responses/TooLarge' }
+        '415': { $ref: '#/components/responses/UnsupportedMedia' }
+        '422': { $ref: '#/components/responses/Unprocessable' }
+    delete:
+      tags: [models]
+      operationId: deleteModel
+      summary: Unload a model that is not the default.
+      security:
+        - adminToken: []
+      parameters:
+        - $ref: '#/components/parameters/ModelId'
+      responses:
+        '204':
+          description: Unloaded.
+        '400': { $ref: '#/components/responses/BadRequest' }
+        '401': { $ref: '#/components/responses/Unauthorized' }
+        '403': { $ref: '#/components/responses/Forbidden' }
+        '404': { $ref: '#/components/responses/NotFound' }
+        '409': { $ref: '#/components/responses/Conflict' }
+  /v1/admin/training-sets:
+    post:
+      tags: [jobs]
+      operationId: startTrainingSet
+      summary: Start a background job that simulates a training set (and optionally trains a candidate model).
+      security:
+        - adminToken: []
+      requestBody:
+        required: true
+        content:
+          application/json:
+            schema:
+              $ref: '#/components/schemas/TrainingSetRequest'
+      responses:
+        '202':
+          description: Accepted; poll the job at `Location`.
+          headers:
+            Location:
+              schema:
+                type: string
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/Job'
+        '400': { $ref: '#/components/responses/BadRequest' }
+        '401': { $ref: '#/components/responses/Unauthorized' }
+        '403': { $ref: '#/components/responses/Forbidden' }
+        '413': { $ref: '#/components/responses/TooLarge' }
+        '415': { $ref: '#/components/responses/UnsupportedMedia' }
+        '422': { $ref: '#/components/responses/Unprocessable' }
+        '429': { $ref: '#/components/responses/TooMany' }
+  /v1/jobs:
+    get:
+      tags: [jobs]
+      operationId: listJobs
+      summary: All jobs, oldest first.
+      responses:
+        '200':
+          description: The jobs.
+          content:
+            application/json:
+              schema:
+                type: object
+                required: [jobs]
+                properties:
+                  jobs:
+                    type: array
+                    items:
+                      $ref: '#/components/schemas/Job'
+  /v1/jobs/{id}:
+    get:
+      tags: [jobs]
+      operationId: getJob
+      summary: One job's state, progress and result.
+      parameters:
+        - $ref: '#/components/parameters/JobId'
+      responses:
+        '200':
+          description: The job.
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/Job'
+        '400': { $ref: '#/components/responses/BadRequest' }
+        '404': { $ref: '#/components/responses/NotFound' }
+    delete:
+      tags: [jobs]
+      operationId: cancelJob
+      summary: Cancel a queued or running job.
+      security:
+        - adminToken: []
+      parameters:
+        - $ref: '#/components/parameters/JobId'
+      responses:
+        '200':
+          description: Cancelled (a queued job at once; a running one stops at its next check).
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/Job'
+        '400': { $ref: '#/components/responses/BadRequest' }
+        '401': { $ref: '#/components/responses/Unauthorized' }
+        '403': { $ref: '#/components/responses/Forbidden' }
+        '404': { $ref: '#/components/responses/NotFound' }
+        '409': { $ref: '#/components/responses/Conflict' }
+  /healthz:
+    get:
+      tags: [operations]
+      operationId: healthz
+      summary: The process is up.
+      responses:
+        '200':
+          description: Up.
+          content:
+            application/json:
+              schema:
+                type: object
+                required: [status, version]
+                properties:
+                  status:
+                    type: string
+                  version:
+                    type: string
+  /readyz:
+    get:
+      tags: [operations]
+      operationId: readyz
+      summary: A default model is loaded and diagnoses can be answered.
+      responses:
+        '200':
+          description: Ready.
+          content:
+            application/json:
+              schema:
+                type: object
+                required: [status, default_model]
+                properties:
+                  status:
+                    type: string
+                  default_model:
+                    type: string
+        '503': { $ref: '#/components/responses/Unavailable' }
+  /metrics:
+    get:
+      tags: [operations]
+      operationId: metrics
+      summary: Prometheus metrics (requests by route and status, latency histograms, diagnoses by label, model swaps, job states).
+      responses:
+        '200':
+          description: Prometheus text exposition format.
+          content:
+            text/plain:
+              schema:
+                type: string
+  /openapi.yaml:
+    get:
+      tags: [operations]
+      operationId: openapi
+      summary: This document.
+      responses:
+        '200':
+          description: OpenAPI 3.1 YAML.
+          content:
+            application/yaml:
+              schema:
+                type: string
+components:
+  securitySchemes:
+    adminToken:
+      type: http
+      scheme: bearer
+  parameters:
+    SampleRateQuery:
+      name: sample_rate_hz
+      in: query
+      required: false
+      description: Sample rate in Hz (binary bodies; JSON bodies carry it in the body).
+      schema:
+        type: number
+        exclusiveMinimum: 0
+    ShaftSpeedRpmQuery:
+      name: shaft_speed_rpm
+      in: query
+      required: false
+      description: Shaft speed in rpm (binary bodies; give this or shaft_speed_hz).
+      schema:
+        type: number
+        exclusiveMinimum: 0
+    ShaftSpeedHzQuery:
+      name: shaft_speed_hz
+      in: query
+      required: false
+      schema:
+        type: number
+        exclusiveMinimum: 0
+    ModelQuery:
+      name: model
+      in: query
+      required: false
+      description: Id of the model to use; the default model when absent.
+      schema:
+        type: string
+    WindowQuery:
+      name: window_s
+      in: query
+      required: false
+      description: Window length in seconds; the model's training window when absent.
+      schema:
+        type: number
+        exclusiveMinimum: 0
+    IncludeQuery:
+      name: include
+      in: query
+      required: false
+      description: '`spectrum` adds the envelope spectrum (reduced to at most 4096 points) and the encoded features.'
+      schema:
+        type: string
+        enum: [spectrum]
+    ModelId:
+      name: id
+      in: path
+      required: true
+      description: Letters, digits, `-`, `_` and `.`, at most 64 characters, not starting with `.`.
+      schema:
+        type: string
+        pattern: '^[A-Za-z0-9_-][A-Za-z0-9_.-]{0,63}$'
+    JobId:
+      name: id
+      in: path
+      required: true
+      schema:
+        type: string
+  responses:
+    BadRequest:
+      description: The request is malformed.
+      content:
+        application/json:
+          schema: { $ref: '#/components/schemas/Error' }
+    Unauthorized:
+      description: The admin token is missing or wrong.
+      content:
+        application/json:
+          schema: { $ref: '#/components/schemas/Error' }
+    Forbidden:
+      description: Admin routes are disabled (no token configured).
+      content:
+        application/json:
+          schema: { $ref: '#/components/schemas/Error' }
+    NotFound:
+      description: No such model, job or route.
+      content:
+        application/json:
+          schema: { $ref: '#/components/schemas/Error' }
+    Conflict:
+      description: The request conflicts with the current state (deleting the default model, cancelling a finished job).
+      content:
+        application/json:
+          schema: { $ref: '#/components/schemas/Error' }
+    TooLarge:
+      description: The body, a record or a batch is over a configured limit.
+      content:
+        application/json:
+          schema: { $ref: '#/components/schemas/Error' }
+    UnsupportedMedia:
+      description: Unknown content type or file type.
+      content:
+        application/json:
+          schema: { $ref: '#/components/schemas/Error' }
+    Unprocessable:
+      description: Well-formed, but the values are impossible (the error's `field` names which).
+      content:
+        application/json:
+          schema: { $ref: '#/components/schemas/Error' }
+    TooMany:
+      description: The job queue is full; retry after the time given.
+      headers:
+        Retry-After:
+          schema:
+            type: integer
+      content:
+        application/json:
+          schema: { $ref: '#/components/schemas/Error' }
+    Unavailable:
+      description: Saturated or not ready (no default model); retry after the time given.
+      headers:
+        Retry-After:
+          schema:
+            type: integer
+      content:
+        application/json:
+          schema: { $ref: '#/components/schemas/Error' }
+  schemas:
+    Error:
+      type: object
+      required: [error]
+      properties:
+        error:
+          type: object
+          required: [code, message]
+          properties:
+            code:
+              type: string
+            message:
+              type: string
+            field:
+              type: string
+    DiagnoseRequest:
+      type: object
+      required: [sample_rate_hz, acceleration]
+      properties:
+        sample_rate_hz:
+          type: number
+          exclusiveMinimum: 0
+        shaft_speed_rpm:
+          type: number
+          exclusiveMinimum: 0
+        shaft_speed_hz:
+          type: number
+          exclusiveMinimum: 0
+        acceleration:
+          type: array
+          minItems: 1
+          items:
+            type: number
+        model:
+          type: string
+        window_s:
+          type: number
+          exclusiveMinimum: 0
+    Scores:
+      type: object
+      description: Probability per class; they sum to 1.
+      additionalProperties:
+        type: number
+    CharacteristicOrders:
+      type: object
+      required: [ftf, bpfo, bpfi, bsf, two_bsf]
+      properties:
+        ftf: { type: number }
+        bpfo: { type: number }
+        bpfi: { type: number }
+        bsf: { type: number }
+        two_bsf: { type: number }
+    Warning:
+      type: object
+      required: [code, message]
+      properties:
+        code:
+          type: string
+        message:
+          type: string
+    WindowDiagnosis:
+      type: object
+      required: [index, start_s, label, scores]
+      properties:
+        index: { type: integer, minimum: 0 }
+        start_s: { type: number }
+        label: { type: string }
+        scores: { $ref: '#/components/schemas/Scores' }
+    Evidence:
+      type: object
+      required: [orders, amplitude, centre_orders, features]
+      properties:
+        orders:
+          type: array
+          items: { type: number }
+        amplitude:
+          type: array
+          description: Normalised envelope amplitude (0..1) of the first window, reduced by taking the maximum per point.
+          items: { type: number }
+        centre_orders:
+          type: array
+          items: { type: number }
+        features:
+          type: array
+          items: { type: number }
+    Diagnosis:
+      type: object
+      required: [label, scores, model, sample_rate_hz, shaft_speed_rpm, duration_s, window_s, characteristic_frequencies, windows, warnings]
+      properties:
+        label:
+          type: string
+        scores: { $ref: '#/components/schemas/Scores' }
+        model:
+          type: object
+          required: [id, spall_version, created_at]
+          properties:
+            id: { type: string }
+            spall_version: { type: string }
+            created_at: { type: string }
+        sample_rate_hz: { type: number }
+        shaft_speed_rpm: { type: number }
+        duration_s: { type: number }
+        window_s: { type: number }
+        characteristic_frequencies:
+          type: object
+          required: [hz, orders]
+          properties:
+            hz: { $ref: '#/components/schemas/CharacteristicOrders' }
+            orders: { $ref: '#/components/schemas/CharacteristicOrders' }
+        windows:
+          type: array
+          items: { $ref: '#/components/schemas/WindowDiagnosis' }
+        warnings:
+          type: array
+          items: { $ref: '#/components/schemas/Warning' }
+        evidence: { $ref: '#/components/schemas/Evidence' }
+    BatchEntry:
+      type: object
+      required: [index, file]
+      properties:
+        index: { type: integer, minimum: 0 }
+        file: { type: string }
+        diagnosis: { $ref: '#/components/schemas/Diagnosis' }
+        error:
+          type: object
+          required: [code, message]
+          properties:
+            code: { type: string }
+            message: { type: string }
+            field: { type: string }
+    BatchResult:
+      type: object
+      required: [results]
+      properties:
+        results:
+          type: array
+          items: { $ref: '#/components/schemas/BatchEntry' }
+    ModelSummary:
+      type: object
+      required: [id, default, metadata]
+      properties:
+        id: { type: string }
+        default: { type: boolean }
+        loaded_at: { type: string }
+        metadata:
+          type: object
+          description: The model file's metadata (classes, encoder and SVM parameters, bearing, training data, scores).
+    ModelList:
+      type: object
+      required: [models]
+      properties:
+        default:
+          type: [string, 'null']
+        models:
+          type: array
+          items: { $ref: '#/components/schemas/ModelSummary' }
+    TrainingSetRequest:
+      type: object
+      properties:
+        preset:
+          type: string
+          description: A built-in dataset spec (`thesis-table6`, `cwru-de`).
+        spec:
+          type: object
+          description: A dataset spec, the same fields as the TOML spec files.
+        train:
+          type: boolean
+          description: Also train a candidate model on the set (not made the default unless `make_default`).
+        make_default:
+          type: boolean
+        calls:
+          type: integer
+          minimum: 1
+          maximum: 200
+        seed:
+          type: integer
+          minimum: 0
+    JobProgress:
+      type: object
+      required: [done, total, elapsed_s, phase]
+      properties:
+        done: { type: integer, minimum: 0 }
+        total: { type: integer, minimum: 0 }
+        elapsed_s: { type: number }
+        remaining_s: { type: [number, 'null'] }
+        phase: { type: string }
+    Job:
+      type: object
+      required: [id, kind, state, created_at, progress, request]
+      properties:
+        id: { type: string }
+        kind: { type: string }
+        state:
+          type: string
+          enum: [queued, running, succeeded, failed, cancelled]
+        created_at: { type: string }
+        started_at: { type: [string, 'null'] }
+        finished_at: { type: [string, 'null'] }
+        progress: { $ref: '#/components/schemas/JobProgress' }
+        request: {}
+        result: {}
+        error: { type: [string, 'null'] }
