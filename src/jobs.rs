@@ -457,6 +457,112 @@ fn unique_stamp() -> String {
     format!("{:x}", now.as_millisecond())
 }
 
+/// The kind of job that simulates a training set (and may train a candidate model on it).
+pub const TRAINING_SET_JOB: &str = "training_set";
+
+/// The body of `POST /v1/admin/training-sets`, kept as the job's request.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TrainingSetRequest {
+    /// A built-in spec (`thesis-table6`, `cwru-de`).
+    #[serde(default)]
+    pub preset: Option<String>,
+    /// A spec with the fields of the TOML spec files.
+    #[serde(default)]
+    pub spec: Option<serde_json::Value>,
+    /// Also train a candidate model on the set.
+    #[serde(default)]
+    pub train: bool,
+    /// Make the candidate the default model (only with `train`).
+    #[serde(default)]
+    pub make_default: bool,
+    /// Bayesian-optimisation calls for the candidate.
+    #[serde(default)]
+    pub calls: Option<u32>,
+    /// Override the spec's seed.
+    #[serde(default)]
+    pub seed: Option<u64>,
+}
+
+impl TrainingSetRequest {
+    /// The spec the request names, checked.
+    pub fn resolve_spec(&self) -> Result<crate::dataset::DatasetSpec, crate::dataset::DatasetError> {
+        use crate::dataset::{DatasetError, DatasetSpec};
+        let mut spec = match (&self.preset, &self.spec) {
+            (Some(name), None) => DatasetSpec::preset(name)?,
+            (None, Some(value)) => serde_json::from_value(value.clone())
+                .map_err(|e| DatasetError::Parse { source_name: "spec".into(), message: e.to_string() })?,
+            _ => {
+                return Err(DatasetError::Field {
+                    field: "preset".into(),
+                    expected: "exactly one of preset or spec",
+                    got: if self.preset.is_some() { "both".into() } else { "neither".into() },
+                })
+            }
+        };
+        if let Some(seed) = self.seed {
+            spec.seed = seed;
+        }
+        if let Some(calls) = self.calls {
+            if !(1..=200).contains(&calls) {
+                return Err(DatasetError::Field { field: "calls".into(), expected: "between 1 and 200", got: calls.to_string() });
+            }
+        }
+        if self.make_default && !self.train {
+            return Err(DatasetError::Field {
+                field: "make_default".into(),
+                expected: "false unless train is true",
+                got: "true".into(),
+            });
+        }
+        spec.check()?;
+        Ok(spec)
+    }
+}
+
+/// The work of a training-set job: generate the set in the job's folder, then (when asked) train a candidate model
+/// on it plus the spec's real healthy sources and install it as `candidate-<job id>`.
+pub fn training_set_work(models: Arc<crate::model_store::ModelStore>, data_dir: PathBuf) -> JobFn {
+    Arc::new(move |request: &serde_json::Value, ctx: &JobContext| {
+        let request: TrainingSetRequest = serde_json::from_value(request.clone())?;
+        let spec = request.resolve_spec()?;
+        let out_dir = ctx.work_dir.join("dataset");
+        let options = crate::dataset::GenerateOptions {
+            base_dir: std::env::current_dir()?,
+            out_dir: out_dir.clone(),
+            shard: crate::dataset::Shard::WHOLE,
+            threads: 0,
+        };
+        let cancel = ctx.cancel_flag();
+        let summary = crate::dataset::generate(&spec, &options, &|done, total| ctx.progress("simulating", done, total), &cancel)?;
+        let mut result = serde_json::json!({
+            "dataset_dir": out_dir.display().to_string(),
+            "manifest": out_dir.join("manifest.csv").display().to_string(),
+            "summary": summary,
+        });
+        if request.train {
+            ctx.progress("training", 0, u64::from(request.calls.unwrap_or(20)));
+            let trained = crate::training::pipeline::train_from_manifests(
+                &[out_dir.join("manifest.csv")],
+                &crate::training::pipeline::TrainOptions {
+                    calls: request.calls.unwrap_or(20) as usize,
+                    seed: spec.seed,
+                    ..crate::training::pipeline::TrainOptions::default()
+                },
+                &|done, total| ctx.progress("training", done as u64, total as u64),
+                &cancel,
+            )?;
+            let id = format!("candidate-{}", ctx.id);
+            let bytes = trained.to_bytes()?;
+            let (model, _) = models.install(&id, &bytes, request.make_default)?;
+            result["candidate_model_id"] = serde_json::Value::String(id);
+            result["cross_validation"] = serde_json::to_value(&model.metadata.cross_validation)?;
+        }
+        let _ = &data_dir;
+        Ok(result)
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -1,0 +1,363 @@
+//! Diagnosing a record with a model: windows, spectra, per-window answers, the record's answer, and the warnings
+//! a plant engineer needs to judge it. Pure and synchronous; the CLI and the HTTP service both call [`diagnose`].
+//!
+//! The record is cut into non-overlapping windows of the model's training window (or `window_s`); each window's
+//! envelope spectrum goes through the model; the record's scores are the mean of the windows' probabilities and its
+//! label the most probable class. A record shorter than one window is diagnosed whole, with a warning, as long as
+//! its spectrum still reaches the orders the model reads; otherwise it is an error.
+
+use std::collections::BTreeMap;
+
+use serde::Serialize;
+
+use crate::bearing::CharacteristicOrders;
+use crate::classifier::ClassifierError;
+use crate::domain::{FaultLabel, SampleRate, ShaftSpeed};
+use crate::dsp::{BandSelection, DspError, EnvelopeWorkspace};
+use crate::features::FeatureError;
+use crate::model_file::ModelFile;
+
+/// Errors that make a record impossible to diagnose; each names the input at fault.
+#[derive(Debug, thiserror::Error)]
+pub enum DiagnosisError {
+    #[error("window_s must be a positive number of seconds up to 3600, got {window_s}")]
+    WindowLength { window_s: f64 },
+    #[error(
+        "the record is too short: {samples} samples at {sample_rate_hz} Hz ({duration_s:.4} s) give a spectrum that \
+         reaches order {max_order:.2}, but the model reads up to order {needed_order:.2}; send at least {needed_s:.3} s"
+    )]
+    TooShort { samples: usize, sample_rate_hz: f64, duration_s: f64, max_order: f64, needed_order: f64, needed_s: f64 },
+    #[error(
+        "sample rate {sample_rate_hz} Hz is too low for this model at {shaft_speed_rpm} rpm: its features reach order \
+         {needed_order:.2} ({needed_hz:.0} Hz), which needs a sample rate of at least {min_rate_hz:.0} Hz"
+    )]
+    SampleRateTooLow { sample_rate_hz: f64, shaft_speed_rpm: f64, needed_order: f64, needed_hz: f64, min_rate_hz: f64 },
+    #[error("acceleration: {source}")]
+    Signal { source: DspError },
+    #[error("model: {source}")]
+    Model { source: ClassifierError },
+    #[error("features: {source}")]
+    Features { source: FeatureError },
+}
+
+/// Something the answer should be read with.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Warning {
+    pub code: &'static str,
+    pub message: String,
+}
+
+/// One window's answer.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct WindowDiagnosis {
+    pub index: usize,
+    pub start_s: f64,
+    pub label: FaultLabel,
+    pub scores: BTreeMap<FaultLabel, f64>,
+}
+
+/// The spectrum and features behind an answer, for plotting.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Evidence {
+    /// Shaft orders of the points of `amplitude`.
+    pub orders: Vec<f64>,
+    /// Mean over windows of the normalised envelope spectrum, up to the highest order the model reads, reduced to at
+    /// most `MAX_EVIDENCE_POINTS` points by keeping the largest value of each run of bins (peaks survive).
+    pub amplitude: Vec<f64>,
+    pub centre_orders: Vec<f64>,
+    /// Mean over windows of the encoded features.
+    pub features: Vec<f64>,
+}
+
+/// Characteristic frequencies of the model's bearing at the record's speed.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct CharacteristicFrequencies {
+    pub hz: CharacteristicOrders,
+    pub orders: CharacteristicOrders,
+}
+
+/// The answer for one record.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct RecordDiagnosis {
+    pub label: FaultLabel,
+    pub scores: BTreeMap<FaultLabel, f64>,
+    pub sample_rate_hz: f64,
+    pub shaft_speed_rpm: f64,
+    pub duration_s: f64,
+    pub window_s: f64,
+    pub characteristic_frequencies: CharacteristicFrequencies,
+    pub windows: Vec<WindowDiagnosis>,
+    pub warnings: Vec<Warning>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub evidence: Option<Evidence>,
+}
+
+/// Most points of an evidence spectrum.
+pub const MAX_EVIDENCE_POINTS: usize = 4096;
+
+/// How to diagnose one record.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DiagnoseOptions {
+    /// Window length; `None` for the model's training window.
+    pub window_s: Option<f64>,
+    pub include_evidence: bool,
+}
+
+/// Diagnose `samples` with `model`. See the module docs.
+pub fn diagnose(
+    model: &ModelFile,
+    samples: &[f64],
+    sample_rate: SampleRate,
+    shaft: ShaftSpeed,
+    options: DiagnoseOptions,
+) -> Result<RecordDiagnosis, DiagnosisError> {
+    let training = &model.metadata.training;
+    let window_s = options.window_s.unwrap_or(training.window_s);
+    if !(window_s.is_finite() && window_s > 0.0 && window_s <= 3600.0) {
+        return Err(DiagnosisError::WindowLength { window_s });
+    }
+    let encoder = model.pipeline.encoder();
+    let fs = sample_rate.hz();
+    let mut warnings = Vec::new();
+
+    // The encoder reads a fixed band of orders: the sample rate must reach it at this speed.
+    let needed_order = encoder_reach(encoder, window_s, fs, shaft)?;
+    let needed_hz = needed_order * shaft.hz();
+    if needed_hz >= sample_rate.nyquist_hz() {
+        return Err(DiagnosisError::SampleRateTooLow {
+            sample_rate_hz: fs,
+            shaft_speed_rpm: shaft.rpm(),
+            needed_order,
+            needed_hz,
+            min_rate_hz: 2.0 * needed_hz,
+        });
+    }
+
+    let window_len = (window_s * fs).round() as usize;
+    let ranges: Vec<std::ops::Range<usize>> = if samples.len() >= window_len && window_len >= 2 {
+        let count = samples.len() / window_len;
+        let tail = samples.len() - count * window_len;
+        if tail > 0 {
+            warnings.push(Warning {
+                code: "tail_not_diagnosed",
+                message: format!(
+                    "the last {:.3} s do not fill a {window_s} s window and were not diagnosed",
+                    tail as f64 / fs
+                ),
+            });
+        }
+        (0..count).map(|i| i * window_len..(i + 1) * window_len).collect()
+    } else {
+        warnings.push(Warning {
+            code: "shorter_than_window",
+            message: format!(
+                "the record ({:.3} s) is shorter than the model's {window_s} s window; it was diagnosed whole, with a \
+                 coarser order resolution than the model was trained on",
+                samples.len() as f64 / fs
+            ),
+        });
+        vec![0..samples.len()]
+    };
+
+    let mut workspace = EnvelopeWorkspace::new();
+    let classes = model.pipeline.classes().to_vec();
+    let mut windows = Vec::with_capacity(ranges.len());
+    let mut mean_scores = vec![0.0; classes.len()];
+    let mut spectrum_sum: Vec<f64> = Vec::new();
+    let mut features_sum: Vec<f64> = Vec::new();
+    let mut centre_orders = Vec::new();
+    let mut order_step = 0.0;
+    for (index, range) in ranges.iter().enumerate() {
+        let window = &samples[range.clone()];
+        let spectrum = workspace
+            .envelope_spectrum(window, sample_rate, shaft, &BandSelection::WholeBand)
+            .map_err(|source| DiagnosisError::Signal { source })?;
+        let encoded = encoder.encode(&spectrum).map_err(|e| match e {
+            FeatureError::PastNyquist { needed_order, max_order } => DiagnosisError::TooShort {
+                samples: window.len(),
+                sample_rate_hz: fs,
+                duration_s: window.len() as f64 / fs,
+                max_order,
+                needed_order,
+                needed_s: window_s,
+            },
+            FeatureError::SpanBelowResolution { .. } => DiagnosisError::TooShort {
+                samples: window.len(),
+                sample_rate_hz: fs,
+                duration_s: window.len() as f64 / fs,
+                max_order: spectrum.max_order(),
+                needed_order,
+                needed_s: window_s,
+            },
+            other => DiagnosisError::Features { source: other },
+        })?;
+        let p = model
+            .pipeline
+            .predict_proba_features(&encoded.features)
+            .map_err(|source| DiagnosisError::Model { source })?;
+        for (m, v) in mean_scores.iter_mut().zip(&p) {
+            *m += v / ranges.len() as f64;
+        }
+        windows.push(WindowDiagnosis {
+            index,
+            start_s: range.start as f64 / fs,
+            label: argmax_label(&classes, &p),
+            scores: classes.iter().copied().zip(p.iter().copied()).collect(),
+        });
+        if options.include_evidence {
+            if spectrum_sum.is_empty() {
+                spectrum_sum = vec![0.0; spectrum.normalised.len()];
+                features_sum = vec![0.0; encoded.features.len()];
+                centre_orders = encoded.centre_orders.clone();
+                order_step = spectrum.order_step();
+            }
+            for (s, v) in spectrum_sum.iter_mut().zip(&spectrum.normalised) {
+                *s += v / ranges.len() as f64;
+            }
+            for (s, v) in features_sum.iter_mut().zip(&encoded.features) {
+                *s += v / ranges.len() as f64;
+            }
+        }
+    }
+
+    check_training_range(model, sample_rate, shaft, &mut warnings);
+    if let Some(w) = clipping_warning(samples) {
+        warnings.push(w);
+    }
+
+    let bearing = model.metadata.bearing;
+    let evidence = options.include_evidence.then(|| {
+        let upto = ((needed_order / order_step).ceil() as usize + 1).min(spectrum_sum.len());
+        let (orders, amplitude) = reduce_peaks(&spectrum_sum[..upto], order_step, MAX_EVIDENCE_POINTS);
+        Evidence { orders, amplitude, centre_orders, features: features_sum }
+    });
+    Ok(RecordDiagnosis {
+        label: argmax_label(&classes, &mean_scores),
+        scores: classes.iter().copied().zip(mean_scores.iter().copied()).collect(),
+        sample_rate_hz: fs,
+        shaft_speed_rpm: shaft.rpm(),
+        duration_s: samples.len() as f64 / fs,
+        window_s,
+        characteristic_frequencies: CharacteristicFrequencies {
+            hz: bearing.characteristic_frequencies_hz(shaft),
+            orders: bearing.characteristic_orders(),
+        },
+        windows,
+        warnings,
+        evidence,
+    })
+}
+
+/// The highest order the encoder reads on a window of `window_s` at `fs`.
+fn encoder_reach(
+    encoder: &crate::features::BandEncoder,
+    window_s: f64,
+    fs: f64,
+    shaft: ShaftSpeed,
+) -> Result<f64, DiagnosisError> {
+    let window_len = (window_s * fs).round().max(2.0);
+    let order_step = fs / window_len / shaft.hz();
+    encoder.highest_order(order_step).map_err(|source| DiagnosisError::Features { source })
+}
+
+/// The first class of highest probability.
+fn argmax_label(classes: &[FaultLabel], p: &[f64]) -> FaultLabel {
+    let mut best = 0;
+    for i in 1..p.len().min(classes.len()) {
+        if p[i] > p[best] {
+            best = i;
+        }
+    }
+    classes[best]
+}
+
+/// Warn when the record's speed or rate lies outside what the model was trained on (10 % margin on speed).
+fn check_training_range(model: &ModelFile, sample_rate: SampleRate, shaft: ShaftSpeed, warnings: &mut Vec<Warning>) {
+    let t = &model.metadata.training;
+    let [lo, hi] = t.shaft_speed_rpm_range;
+    let rpm = shaft.rpm();
+    if rpm < lo * 0.9 || rpm > hi * 1.1 {
+        warnings.push(Warning {
+            code: "speed_outside_training",
+            message: format!(
+                "shaft speed {rpm:.0} rpm is outside the {lo:.0}-{hi:.0} rpm the model was trained on; the features are \
+                 in shaft orders, but speed-dependent dynamics (resonances, slip) may differ"
+            ),
+        });
+    }
+    let [lo, hi] = t.sample_rate_hz_range;
+    let fs = sample_rate.hz();
+    if fs < lo * 0.999 || fs > hi * 1.001 {
+        warnings.push(Warning {
+            code: "sample_rate_outside_training",
+            message: format!(
+                "sample rate {fs} Hz differs from the {lo}-{hi} Hz the model was trained on; the envelope then contains a \
+                 different band of the machine's resonances"
+            ),
+        });
+    }
+}
+
+/// A record whose extreme value repeats many times was clipped by the acquisition (an overloaded input range).
+fn clipping_warning(samples: &[f64]) -> Option<Warning> {
+    let peak = samples.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    if peak == 0.0 {
+        return Some(Warning { code: "silent", message: "the record is all zeros".to_string() });
+    }
+    let at_peak = samples.iter().filter(|v| v.abs() >= peak * (1.0 - 1e-9)).count();
+    // Continuous vibration touches its exact maximum once or twice; a flat top of many samples is clipping.
+    let threshold = (samples.len() / 10_000).max(4);
+    (at_peak >= threshold).then(|| Warning {
+        code: "clipping",
+        message: format!(
+            "{at_peak} samples sit at the record's extreme value {peak}: the signal looks clipped, which adds false \
+             impulses to the envelope"
+        ),
+    })
+}
+
+/// Reduce a spectrum to at most `max_points` points, each the largest value of its run of bins, at the order of
+/// that largest bin.
+fn reduce_peaks(values: &[f64], order_step: f64, max_points: usize) -> (Vec<f64>, Vec<f64>) {
+    if values.len() <= max_points {
+        return ((0..values.len()).map(|i| i as f64 * order_step).collect(), values.to_vec());
+    }
+    let run = values.len().div_ceil(max_points);
+    values
+        .chunks(run)
+        .enumerate()
+        .map(|(c, chunk)| {
+            let (offset, peak) =
+                chunk.iter().enumerate().fold((0, f64::NEG_INFINITY), |b, (i, &v)| if v > b.1 { (i, v) } else { b });
+            ((c * run + offset) as f64 * order_step, peak)
+        })
+        .unzip()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn peak_reduction_keeps_every_peak_and_bounds_the_size() {
+        let mut values = vec![0.0; 10_000];
+        values[1234] = 1.0;
+        values[9999] = 0.5;
+        let (orders, amplitude) = reduce_peaks(&values, 0.01, 4096);
+        assert!(amplitude.len() <= 4096);
+        let i = amplitude.iter().position(|&v| v == 1.0).unwrap();
+        assert!((orders[i] - 12.34).abs() < 1e-9);
+        assert!(amplitude.contains(&0.5));
+        let (o, a) = reduce_peaks(&values[..100], 0.01, 4096);
+        assert_eq!((o.len(), a.len()), (100, 100));
+    }
+
+    #[test]
+    fn clipping_is_seen_only_on_flat_tops() {
+        let clean: Vec<f64> = (0..12_000).map(|i| (i as f64 * 0.37).sin()).collect();
+        assert!(clipping_warning(&clean).is_none());
+        let clipped: Vec<f64> = clean.iter().map(|v| v.clamp(-0.8, 0.8)).collect();
+        assert_eq!(clipping_warning(&clipped).unwrap().code, "clipping");
+        assert_eq!(clipping_warning(&[0.0; 100]).unwrap().code, "silent");
+    }
+}
