@@ -542,12 +542,12 @@ pub fn training_set_work(models: Arc<crate::model_store::ModelStore>, data_dir: 
         });
         if request.train {
             ctx.progress("training", 0, u64::from(request.calls.unwrap_or(20)));
-            let trained = crate::training::pipeline::train_from_manifests(
+            let trained = crate::training::run::train_from_manifests(
                 &[out_dir.join("manifest.csv")],
-                &crate::training::pipeline::TrainOptions {
+                &crate::training::run::TrainOptions {
                     calls: request.calls.unwrap_or(20) as usize,
                     seed: spec.seed,
-                    ..crate::training::pipeline::TrainOptions::default()
+                    ..crate::training::run::TrainOptions::default()
                 },
                 &|done, total| ctx.progress("training", done as u64, total as u64),
                 &cancel,
