@@ -1,30 +1,45 @@
 //! # spall: rolling-element bearing diagnosis from vibration
 //!
-//! Architecture, one way down (a module only uses the ones listed under it):
+//! Architecture, one way down (a module only uses the ones below it):
 //!
 //! ```text
-//!   main.rs ── cli ─────────────┐
-//!                               ▼
-//!   formats   dsp   features   (pure, synchronous numerics; no tokio/axum)
-//!       │      │       │
-//!       └──────┴───────┴──► domain, bearing (newtypes parsed at the boundary)
+//!   main.rs ──► cli ─────────────────────────────┐          service layer (async, tokio/axum)
+//!                │                               │          http ──► model_store, jobs
+//!                ▼                               ▼            │           │
+//!           dataset ──► simulation          diagnosis ◄───────┴───────────┘
+//!              │            │                  │
+//!              ▼            ▼                  ▼
+//!           training ──► classifier, model_file ──► features ──► dsp
+//!              │                                                 │
+//!              └──► formats ───────────────┬─────────────────────┘
+//!                                          ▼
+//!                               domain, bearing (newtypes parsed at the boundary)
 //! ```
+//!
+//! Numerical modules are pure and synchronous; only [`http`], [`jobs`] and [`model_store`] touch threads or async,
+//! and CPU work runs on a rayon pool or the job workers, never on the runtime's threads.
 //!
 //! - [`domain`]: `SampleRate`, `ShaftSpeed`, `FaultLabel`, the values every module shares.
 //! - [`bearing`]: `BearingGeometry`, presets, characteristic frequencies (FTF, BPFO, BPFI, BSF, 2 x BSF).
-//! - [`dsp`]: FFT plan cache, analytic signal, envelope spectrum in shaft orders, band selection (band-pass, fast kurtogram).
+//! - [`dsp`]: FFT plan cache, analytic signal, envelope spectrum in shaft orders, band selection, fast kurtogram.
 //! - [`features`]: the order-band max encoder of thesis eq. 60-64.
 //! - [`formats`]: `.mat` (level 5), Paderborn and CWRU layouts, WAV, CSV, `.npy`, the dataset manifest.
+//! - [`simulation`]: ball bearing with reduced EHD contact and smooth spalls on a 4-DOF rig; noise; mixing.
+//! - [`dataset`]: simulated training sets from a spec (TOML), presets, shards and their merge.
 //! - [`classifier`]: standard scaler, SVM (libsvm-rs) with calibrated probabilities, the fitted `Pipeline`.
 //! - [`model_file`]: the `.spall` model file (magic, version, JSON metadata, postcard payload, CRC-32).
 //! - [`training`]: windows, leave-one-group-out CV, Bayesian optimisation (GP + gp_hedge), search, evaluation.
+//! - [`diagnosis`]: one record through a model: windows, per-window and record scores, warnings, evidence.
+//! - [`model_store`]: the loaded models, validated uploads and atomic swaps.
+//! - [`jobs`]: background jobs on a bounded worker pool with records that survive a restart.
+//! - [`http`]: the axum service.
 //! - [`cli`]: the `spall` command line, a thin layer over the modules above.
-//! - [`http`] (axum) and [`jobs`] (a bounded worker pool with persisted records): the service layer, the only
-//!   async code; CPU work runs on a rayon pool or the job workers, never on the runtime's threads.
 
 pub mod bearing;
 pub mod classifier;
 pub mod cli;
+pub mod dataset;
+pub mod diagnosis;
 pub mod domain;
 pub mod dsp;
 pub mod features;
@@ -32,4 +47,6 @@ pub mod formats;
 pub mod http;
 pub mod jobs;
 pub mod model_file;
+pub mod model_store;
+pub mod simulation;
 pub mod training;
