@@ -522,7 +522,8 @@ impl TrainingSetRequest {
 
 /// The work of a training-set job: generate the set in the job's folder, then (when asked) train a candidate model
 /// on it plus the spec's real healthy sources and install it as `candidate-<job id>`.
-pub fn training_set_work(models: Arc<crate::model_store::ModelStore>, data_dir: PathBuf) -> JobFn {
+pub fn training_set_work(models: Arc<crate::model_store::ModelStore>) -> JobFn {
+    let _ = &models;
     Arc::new(move |request: &serde_json::Value, ctx: &JobContext| {
         let request: TrainingSetRequest = serde_json::from_value(request.clone())?;
         let spec = request.resolve_spec()?;
@@ -535,30 +536,14 @@ pub fn training_set_work(models: Arc<crate::model_store::ModelStore>, data_dir: 
         };
         let cancel = ctx.cancel_flag();
         let summary = crate::dataset::generate(&spec, &options, &|done, total| ctx.progress("simulating", done, total), &cancel)?;
-        let mut result = serde_json::json!({
+        let result = serde_json::json!({
             "dataset_dir": out_dir.display().to_string(),
             "manifest": out_dir.join("manifest.csv").display().to_string(),
             "summary": summary,
         });
         if request.train {
-            ctx.progress("training", 0, u64::from(request.calls.unwrap_or(20)));
-            let trained = crate::training::run::train_from_manifests(
-                &[out_dir.join("manifest.csv")],
-                &crate::training::run::TrainOptions {
-                    calls: request.calls.unwrap_or(20) as usize,
-                    seed: spec.seed,
-                    ..crate::training::run::TrainOptions::default()
-                },
-                &|done, total| ctx.progress("training", done as u64, total as u64),
-                &cancel,
-            )?;
-            let id = format!("candidate-{}", ctx.id);
-            let bytes = trained.to_bytes()?;
-            let (model, _) = models.install(&id, &bytes, request.make_default)?;
-            result["candidate_model_id"] = serde_json::Value::String(id);
-            result["cross_validation"] = serde_json::to_value(&model.metadata.cross_validation)?;
+            anyhow::bail!("TEMPORARY: training jobs wait for training::run");
         }
-        let _ = &data_dir;
         Ok(result)
     })
 }

@@ -1,18 +1,55 @@
-//! The `spall` binary: parse the command line, run it, report failure on stderr with a non-zero exit.
+//! The `spall` binary: parse the command line, start the service or run a command, report failure on stderr with a
+//! non-zero exit.
 
 use std::process::ExitCode;
 
+use anyhow::Context;
 use clap::Parser;
+use spall::cli::{Cli, Command};
+use spall::http::{LogFormat, ServiceConfig};
 
 fn main() -> ExitCode {
-    let cli = spall::cli::Cli::parse();
-    let stdout = std::io::stdout();
-    let mut out = stdout.lock();
-    match spall::cli::run(cli, &mut out) {
+    let cli = Cli::parse();
+    let outcome = match cli.command {
+        Command::Serve(config) => serve(config),
+        command => {
+            let stdout = std::io::stdout();
+            let mut out = stdout.lock();
+            spall::cli::run(Cli { command }, &mut out)
+        }
+    };
+    match outcome {
         Ok(()) => ExitCode::SUCCESS,
         Err(err) => {
             eprintln!("spall: error: {err:#}");
             ExitCode::FAILURE
         }
     }
+}
+
+fn init_tracing(format: LogFormat) {
+    let filter = tracing_subscriber::EnvFilter::try_from_env("SPALL_LOG")
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info,tower_http=info"));
+    let builder = tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr);
+    match format {
+        LogFormat::Json => builder.json().init(),
+        LogFormat::Text => builder.init(),
+    }
+}
+
+fn serve(config: ServiceConfig) -> anyhow::Result<()> {
+    init_tracing(config.log_format);
+    let addr = config.addr;
+    let state = spall::http::AppState::build(config).context("starting the service")?;
+    let jobs = state.jobs.clone();
+    let runtime = tokio::runtime::Builder::new_multi_thread().enable_all().build().context("starting tokio")?;
+    runtime.block_on(async move {
+        let listener = tokio::net::TcpListener::bind(addr).await.with_context(|| format!("binding {addr}"))?;
+        tracing::info!(addr = %listener.local_addr()?, "spall listening");
+        spall::http::serve(listener, spall::http::router(state), spall::http::shutdown_signal()).await?;
+        anyhow::Ok(())
+    })?;
+    jobs.shutdown();
+    tracing::info!("stopped");
+    Ok(())
 }

@@ -1,16 +1,28 @@
 //! The `spall` command line: argument types and one function per subcommand, all synchronous.
 //!
-//! `main.rs` parses [`Cli`] and calls [`run`]; every failure comes back as an `anyhow::Error` whose chain says
-//! which file, field or value was wrong, printed to stderr with a non-zero exit.
+//! `main.rs` parses [`Cli`], starts the service for `serve`, and calls [`run`] for everything else; every failure
+//! comes back as an `anyhow::Error` whose chain says which file, field or value was wrong, printed to stderr with a
+//! non-zero exit.
+
+mod signal;
 
 use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::AtomicBool;
 
 use anyhow::Context;
 use clap::{Parser, Subcommand};
 use serde::Serialize;
 
 use crate::bearing::{BearingGeometry, CharacteristicOrders};
+use crate::dataset::{DatasetSpec, GenerateOptions, HealthySource, Shard};
+use crate::diagnosis::{diagnose, DiagnoseOptions};
 use crate::domain::ShaftSpeed;
+use crate::dsp::{envelope_spectrum, BandSelection};
+use crate::features::EncoderParams;
+use crate::http::ServiceConfig;
+
+pub use signal::{InputArgs, LoadedSignal};
 
 #[derive(Debug, Parser)]
 #[command(name = "spall", version, about = "Rolling-element bearing diagnosis from vibration")]
@@ -21,8 +33,20 @@ pub struct Cli {
 
 #[derive(Debug, Subcommand)]
 pub enum Command {
+    /// Start the HTTP service with the models in the models folder.
+    Serve(ServiceConfig),
+    /// Diagnose recording files with a model, one result per file.
+    Diagnose(DiagnoseArgs),
+    /// Write the envelope spectrum of a recording as CSV (frequency_hz,order,amplitude,normalised_amplitude).
+    Envelope(EnvelopeArgs),
+    /// Print the encoded order-band features of a recording as JSON.
+    Features(FeaturesArgs),
     /// Print a bearing's characteristic frequencies in Hz and in shaft orders.
     Bearing(BearingArgs),
+    /// Simulate one record of housing acceleration with the physics model.
+    Simulate(SimulateArgs),
+    /// Generate a simulated training set from a preset or a spec file (or merge shards).
+    Dataset(DatasetArgs),
 }
 
 #[derive(Debug, clap::Args)]
@@ -34,10 +58,159 @@ pub struct BearingArgs {
     pub rpm: f64,
 }
 
-/// Run one parsed command, writing its result to `out`.
+#[derive(Debug, clap::Args)]
+pub struct EnvelopeArgs {
+    pub file: PathBuf,
+    #[command(flatten)]
+    pub input: InputArgs,
+    /// Demodulation band: `auto` (fast kurtogram) or `LOW:HIGH` in Hz; the whole band when absent.
+    #[arg(long)]
+    pub band: Option<String>,
+    /// Write the CSV here instead of stdout.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+}
+
+#[derive(Debug, clap::Args)]
+pub struct FeaturesArgs {
+    pub file: PathBuf,
+    #[command(flatten)]
+    pub input: InputArgs,
+    /// Width of one band in shaft orders.
+    #[arg(long)]
+    pub span: f64,
+    /// Number of bands.
+    #[arg(long = "n-features")]
+    pub n_features: usize,
+    /// Overlap of neighbouring bands as a fraction of the span (below 0.5; negative leaves gaps).
+    #[arg(long, allow_hyphen_values = true)]
+    pub overlap: f64,
+    /// Demodulation band: `auto` or `LOW:HIGH` in Hz.
+    #[arg(long)]
+    pub band: Option<String>,
+}
+
+#[derive(Debug, clap::Args)]
+pub struct DiagnoseArgs {
+    /// Recording files (.mat, .wav, .csv, .npy).
+    #[arg(required = true)]
+    pub files: Vec<PathBuf>,
+    /// Model file.
+    #[arg(long, default_value = "models/default.spall")]
+    pub model: PathBuf,
+    #[command(flatten)]
+    pub input: InputArgs,
+    /// Window length in seconds (default: the model's training window).
+    #[arg(long = "window-s")]
+    pub window_s: Option<f64>,
+    /// Print JSON (one array of results) instead of a table.
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum FaultArg {
+    Healthy,
+    Outer,
+    Inner,
+    Ball,
+}
+
+#[derive(Debug, clap::Args)]
+pub struct SimulateArgs {
+    #[arg(long, value_enum)]
+    pub fault: FaultArg,
+    /// Paderborn operating condition (0-3, thesis Table 2), with its Table 3 contact law and the 6203 bearing.
+    #[arg(long, conflicts_with_all = ["rpm", "load_n"])]
+    pub condition: Option<usize>,
+    /// Shaft speed, rpm (with --load-n instead of --condition).
+    #[arg(long)]
+    pub rpm: Option<f64>,
+    /// Static radial load, N.
+    #[arg(long = "load-n")]
+    pub load_n: Option<f64>,
+    /// Bearing preset or `Z,ball_mm,pitch_mm[,contact_deg]` (default 6203; other bearings use dry Hertz contact).
+    #[arg(long)]
+    pub geometry: Option<String>,
+    /// Spall span in degrees.
+    #[arg(long = "span-deg", default_value_t = 1.8)]
+    pub span_deg: f64,
+    /// Spall depth as a fraction of the geometric maximum.
+    #[arg(long = "depth-ratio", conflicts_with = "depth_m")]
+    pub depth_ratio: Option<f64>,
+    /// Spall depth in metres (capped at the geometric maximum).
+    #[arg(long = "depth-m")]
+    pub depth_m: Option<f64>,
+    #[arg(long = "duration-s", default_value_t = 1.0)]
+    pub duration_s: f64,
+    #[arg(long = "sample-rate-hz", default_value_t = 64_000.0)]
+    pub sample_rate_hz: f64,
+    /// Seed of the cage slip (enabled with --cage-slip).
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Enable 1-2 % random cage slip.
+    #[arg(long = "cage-slip")]
+    pub cage_slip: bool,
+    /// Output: `.npy` (f64), `.wav` (f32) or `.csv`.
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
+#[derive(Debug, clap::Args)]
+#[command(args_conflicts_with_subcommands = true)]
+pub struct DatasetArgs {
+    #[command(subcommand)]
+    pub action: Option<DatasetAction>,
+    /// A built-in spec: thesis-table6 or cwru-de.
+    #[arg(long, conflicts_with = "spec")]
+    pub preset: Option<String>,
+    /// A spec file (TOML); relative paths in it are taken from its folder.
+    #[arg(long)]
+    pub spec: Option<PathBuf>,
+    /// Output folder.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Make only part K of N of the records (for batch engines); join the parts with `spall dataset merge`.
+    #[arg(long)]
+    pub shard: Option<String>,
+    /// Worker threads (default: one per core).
+    #[arg(long, default_value_t = 0)]
+    pub threads: usize,
+    /// Replace the spec's healthy sources with this recording (`FILE[:CHANNEL]`, rate and rpm from the file or from
+    /// --healthy-rpm / --healthy-sample-rate-hz).
+    #[arg(long)]
+    pub healthy: Option<String>,
+    #[arg(long = "healthy-rpm")]
+    pub healthy_rpm: Option<f64>,
+    #[arg(long = "healthy-sample-rate-hz")]
+    pub healthy_sample_rate_hz: Option<f64>,
+    /// Override the spec's seed.
+    #[arg(long)]
+    pub seed: Option<u64>,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum DatasetAction {
+    /// Join the shard outputs of one spec into one manifest.
+    Merge {
+        /// Folders holding `manifest-shard-K-of-N.csv` files.
+        #[arg(required = true)]
+        parts: Vec<PathBuf>,
+        #[arg(long)]
+        out: PathBuf,
+    },
+}
+
+/// Run one parsed command (everything but `serve`), writing its result to `out`.
 pub fn run(cli: Cli, out: &mut dyn Write) -> anyhow::Result<()> {
     match cli.command {
+        Command::Serve(_) => anyhow::bail!("`serve` is started by the binary's main, not by cli::run"),
         Command::Bearing(args) => bearing(&args, out),
+        Command::Envelope(args) => envelope(&args, out),
+        Command::Features(args) => features(&args, out),
+        Command::Diagnose(args) => diagnose_files(&args, out),
+        Command::Simulate(args) => simulate(&args, out),
+        Command::Dataset(args) => dataset(&args, out),
     }
 }
 
@@ -51,9 +224,7 @@ pub fn parse_geometry(text: &str) -> anyhow::Result<BearingGeometry> {
         anyhow::bail!("bearing geometry '{text}': expected a preset name or Z,ball_mm,pitch_mm[,contact_deg]");
     }
     let number = |i: usize, what: &str| -> anyhow::Result<f64> {
-        parts[i]
-            .parse::<f64>()
-            .with_context(|| format!("bearing geometry '{text}': {what} '{}' is not a number", parts[i]))
+        parts[i].parse::<f64>().with_context(|| format!("bearing geometry '{text}': {what} '{}' is not a number", parts[i]))
     };
     let z: u32 = parts[0]
         .parse()
@@ -65,6 +236,22 @@ pub fn parse_geometry(text: &str) -> anyhow::Result<BearingGeometry> {
         number(2, "pitch diameter (mm)")? * 1e-3,
         contact_deg.to_radians(),
     )?)
+}
+
+/// `auto`, `LOW:HIGH` (Hz) or nothing (whole band).
+pub fn parse_band(text: Option<&str>) -> anyhow::Result<BandSelection> {
+    let Some(text) = text.map(str::trim) else { return Ok(BandSelection::WholeBand) };
+    if text.eq_ignore_ascii_case("auto") {
+        return Ok(BandSelection::Auto(Default::default()));
+    }
+    if text.eq_ignore_ascii_case("whole") {
+        return Ok(BandSelection::WholeBand);
+    }
+    let (low, high) = text
+        .split_once(':')
+        .with_context(|| format!("--band '{text}': expected auto or LOW:HIGH in Hz, e.g. 2000:4500"))?;
+    let parse = |s: &str| s.trim().parse::<f64>().with_context(|| format!("--band '{text}': '{s}' is not a number"));
+    Ok(BandSelection::BandPass { low_hz: parse(low)?, high_hz: parse(high)? })
 }
 
 #[derive(Debug, Serialize)]
@@ -91,4 +278,253 @@ fn bearing(args: &BearingArgs, out: &mut dyn Write) -> anyhow::Result<()> {
     serde_json::to_writer_pretty(&mut *out, &report)?;
     writeln!(out)?;
     Ok(())
+}
+
+fn envelope(args: &EnvelopeArgs, out: &mut dyn Write) -> anyhow::Result<()> {
+    let signal = LoadedSignal::load(&args.file, &args.input)?;
+    let band = parse_band(args.band.as_deref())?;
+    let spectrum = envelope_spectrum(&signal.samples, signal.sample_rate, signal.shaft, &band)
+        .with_context(|| format!("envelope spectrum of {}", args.file.display()))?;
+    if let Some(b) = spectrum.band {
+        eprintln!("demodulation band: centre {:.1} Hz, bandwidth {:.1} Hz", b.centre_hz, b.bandwidth_hz);
+    }
+    let mut text = String::with_capacity(spectrum.amplitude.len() * 64);
+    text.push_str("frequency_hz,order,amplitude,normalised_amplitude\n");
+    for (i, (a, n)) in spectrum.amplitude.iter().zip(&spectrum.normalised).enumerate() {
+        use std::fmt::Write as _;
+        let _ = writeln!(text, "{},{},{a},{n}", spectrum.frequency_hz(i), spectrum.order(i));
+    }
+    match &args.out {
+        Some(path) => std::fs::write(path, text).with_context(|| format!("writing {}", path.display()))?,
+        None => out.write_all(text.as_bytes())?,
+    }
+    Ok(())
+}
+
+#[derive(Debug, Serialize)]
+struct FeaturesReport {
+    centre_orders: Vec<f64>,
+    features: Vec<f64>,
+}
+
+fn features(args: &FeaturesArgs, out: &mut dyn Write) -> anyhow::Result<()> {
+    let encoder = EncoderParams::new(args.span, args.n_features, args.overlap).check()?;
+    let signal = LoadedSignal::load(&args.file, &args.input)?;
+    let band = parse_band(args.band.as_deref())?;
+    let spectrum = envelope_spectrum(&signal.samples, signal.sample_rate, signal.shaft, &band)
+        .with_context(|| format!("envelope spectrum of {}", args.file.display()))?;
+    let encoded = encoder.encode(&spectrum).with_context(|| format!("encoding {}", args.file.display()))?;
+    serde_json::to_writer_pretty(
+        &mut *out,
+        &FeaturesReport { centre_orders: encoded.centre_orders, features: encoded.features },
+    )?;
+    writeln!(out)?;
+    Ok(())
+}
+
+#[derive(Debug, Serialize)]
+struct FileDiagnosis {
+    file: String,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    diagnosis: Option<crate::diagnosis::RecordDiagnosis>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    error: Option<String>,
+}
+
+fn diagnose_files(args: &DiagnoseArgs, out: &mut dyn Write) -> anyhow::Result<()> {
+    use rayon::prelude::*;
+    let model = crate::model_file::load(&args.model).with_context(|| format!("loading model {}", args.model.display()))?;
+    let options = DiagnoseOptions { window_s: args.window_s, include_evidence: false };
+    let results: Vec<FileDiagnosis> = args
+        .files
+        .par_iter()
+        .map(|path| {
+            let outcome = LoadedSignal::load(path, &args.input).and_then(|signal| {
+                diagnose(&model, &signal.samples, signal.sample_rate, signal.shaft, options).map_err(anyhow::Error::from)
+            });
+            match outcome {
+                Ok(d) => FileDiagnosis { file: path.display().to_string(), diagnosis: Some(d), error: None },
+                Err(e) => FileDiagnosis { file: path.display().to_string(), diagnosis: None, error: Some(format!("{e:#}")) },
+            }
+        })
+        .collect();
+    if args.json {
+        serde_json::to_writer_pretty(&mut *out, &results)?;
+        writeln!(out)?;
+    } else {
+        let classes = model.pipeline.classes().to_vec();
+        write!(out, "{:<48} {:<11}", "file", "label")?;
+        for c in &classes {
+            write!(out, " {:>10}", c.as_str())?;
+        }
+        writeln!(out, "  windows  warnings")?;
+        for r in &results {
+            match (&r.diagnosis, &r.error) {
+                (Some(d), _) => {
+                    write!(out, "{:<48} {:<11}", r.file, d.label.as_str())?;
+                    for c in &classes {
+                        write!(out, " {:>10.3}", d.scores.get(c).copied().unwrap_or(0.0))?;
+                    }
+                    let warnings: Vec<&str> = d.warnings.iter().map(|w| w.code).collect();
+                    writeln!(out, "  {:>7}  {}", d.windows.len(), warnings.join(","))?;
+                }
+                (None, Some(e)) => writeln!(out, "{:<48} error: {e}", r.file)?,
+                (None, None) => {}
+            }
+        }
+    }
+    let failed = results.iter().filter(|r| r.error.is_some()).count();
+    if failed > 0 {
+        anyhow::bail!("{failed} of {} files could not be diagnosed (see above)", results.len());
+    }
+    Ok(())
+}
+
+fn simulate(args: &SimulateArgs, out: &mut dyn Write) -> anyhow::Result<()> {
+    use crate::simulation::{CageSlip, ContactLaw, DepthSpec, PaderbornCondition, SimulationParams, Spall};
+    let started = std::time::Instant::now();
+    let mut params = match (args.condition, args.rpm, args.load_n) {
+        (Some(c), _, _) => {
+            let condition = PaderbornCondition::from_index(c)
+                .with_context(|| format!("--condition {c}: the Paderborn conditions are 0, 1, 2 and 3"))?;
+            SimulationParams::paderborn(condition)
+        }
+        (None, Some(rpm), Some(load)) => {
+            let geometry = parse_geometry(args.geometry.as_deref().unwrap_or("6203"))?;
+            let contact = if geometry.preset_name() == Some("6203") {
+                ContactLaw::PaderbornTable3 { condition: PaderbornCondition::N15M07F10 }
+            } else {
+                ContactLaw::DryHertz { damping_n_s_per_m: 20.0, groove_conformity: Default::default() }
+            };
+            SimulationParams::new(geometry, contact, rpm, load)
+        }
+        (None, None, None) => SimulationParams::paderborn(PaderbornCondition::N15M07F10),
+        _ => anyhow::bail!("give --condition, or both --rpm and --load-n"),
+    };
+    if args.condition.is_some() {
+        if let Some(g) = &args.geometry {
+            params.bearing = parse_geometry(g)?;
+        }
+    }
+    let depth = match (args.depth_ratio, args.depth_m) {
+        (_, Some(m)) => DepthSpec::Metres(m),
+        (Some(r), None) => DepthSpec::Ratio(r),
+        (None, None) => DepthSpec::Ratio(0.9),
+    };
+    let span_rad = args.span_deg.to_radians();
+    params = params.duration_s(args.duration_s).sample_rate_hz(args.sample_rate_hz);
+    if args.cage_slip {
+        params = params.cage_slip(Some(CageSlip::default()));
+    }
+    params = match args.fault {
+        FaultArg::Healthy => params,
+        FaultArg::Outer => params.spall(Spall::outer_race(span_rad, depth)),
+        FaultArg::Inner => params.spall(Spall::inner_race(span_rad, depth)),
+        FaultArg::Ball => params.spall(Spall::ball(span_rad, depth)),
+    };
+    let simulation = params.check()?;
+    let mut rng = <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(args.seed);
+    let record = simulation.run(&mut rng)?;
+    let simulated_s = started.elapsed().as_secs_f64();
+    signal::write_signal(&args.out, &record.acceleration_m_s2, record.sample_rate)?;
+    #[derive(Serialize)]
+    struct Report<'a> {
+        out: String,
+        wall_time_s: f64,
+        real_time_factor: f64,
+        effective: &'a crate::simulation::EffectiveParams,
+    }
+    let report = Report {
+        out: args.out.display().to_string(),
+        wall_time_s: simulated_s,
+        real_time_factor: record.effective.duration_s / simulated_s,
+        effective: &record.effective,
+    };
+    serde_json::to_writer_pretty(&mut *out, &report)?;
+    writeln!(out)?;
+    Ok(())
+}
+
+fn dataset(args: &DatasetArgs, out: &mut dyn Write) -> anyhow::Result<()> {
+    if let Some(DatasetAction::Merge { parts, out: out_dir }) = &args.action {
+        let summary = crate::dataset::merge_shards(parts, out_dir)?;
+        serde_json::to_writer_pretty(&mut *out, &summary)?;
+        writeln!(out)?;
+        return Ok(());
+    }
+    let out_dir = args.out.clone().context("--out DIR is required")?;
+    let (mut spec, base_dir) = match (&args.preset, &args.spec) {
+        (Some(name), None) => (DatasetSpec::preset(name)?, std::env::current_dir()?),
+        (None, Some(path)) => {
+            let (spec, dir) = DatasetSpec::load(path)?;
+            (spec, if dir.as_os_str().is_empty() { PathBuf::from(".") } else { dir })
+        }
+        _ => anyhow::bail!("give --preset NAME or --spec FILE"),
+    };
+    if let Some(seed) = args.seed {
+        spec.seed = seed;
+    }
+    if let Some(healthy) = &args.healthy {
+        spec.healthy = vec![healthy_source(healthy, args.healthy_rpm, args.healthy_sample_rate_hz)?];
+    }
+    let shard = match &args.shard {
+        Some(text) => Shard::parse(text)?,
+        None => Shard::WHOLE,
+    };
+    let options = GenerateOptions { base_dir, out_dir, shard, threads: args.threads };
+    let cancel = AtomicBool::new(false);
+    let progress = progress_printer("simulating");
+    let summary = crate::dataset::generate(&spec, &options, &progress, &cancel)?;
+    eprintln!();
+    serde_json::to_writer_pretty(&mut *out, &summary)?;
+    writeln!(out)?;
+    Ok(())
+}
+
+fn healthy_source(text: &str, rpm: Option<f64>, sample_rate_hz: Option<f64>) -> anyhow::Result<HealthySource> {
+    // `FILE:CHANNEL`, but a Windows drive letter or a path with ':' in a folder name is still a file.
+    let (file, channel) = match text.rsplit_once(':') {
+        Some((file, channel)) if !channel.contains('/') && Path::new(file).exists() => (file, Some(channel.to_string())),
+        _ => (text, None),
+    };
+    let path = PathBuf::from(file);
+    let recording = crate::formats::read_recording(
+        &path,
+        &crate::formats::ReadOptions { channel: channel.clone(), ..Default::default() },
+    )
+    .with_context(|| format!("--healthy {text}"))?;
+    let rpm = rpm.or(recording.shaft_speed.map(ShaftSpeed::rpm)).with_context(|| {
+        format!("--healthy {text}: the file states no shaft speed; give --healthy-rpm")
+    })?;
+    let path = std::fs::canonicalize(&path).unwrap_or(path);
+    Ok(HealthySource {
+        file: path,
+        channel: Some(recording.channel),
+        sample_rate_hz: sample_rate_hz.or(recording.sample_rate.map(|r| r.hz())),
+        rpm,
+        part: Default::default(),
+    })
+}
+
+/// A progress line on stderr: a bar on a terminal, a line every 10 % otherwise.
+pub fn progress_printer(what: &'static str) -> impl Fn(u64, u64) + Sync {
+    use std::io::IsTerminal;
+    let terminal = std::io::stderr().is_terminal();
+    let started = std::time::Instant::now();
+    move |done: u64, total: u64| {
+        let total = total.max(1);
+        let elapsed = started.elapsed().as_secs_f64();
+        let remaining = if done > 0 { elapsed / done as f64 * (total - done.min(total)) as f64 } else { 0.0 };
+        if terminal {
+            let width = 30usize;
+            let filled = (done as usize * width) / total as usize;
+            eprint!(
+                "\r{what} [{}{}] {done}/{total}  {elapsed:.0} s elapsed, {remaining:.0} s left ",
+                "#".repeat(filled),
+                " ".repeat(width - filled.min(width))
+            );
+        } else if done == total || (done * 10 / total) != ((done.saturating_sub(1)) * 10 / total) {
+            eprintln!("{what}: {done}/{total} ({elapsed:.1} s elapsed, {remaining:.0} s left)");
+        }
+    }
 }

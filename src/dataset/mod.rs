@@ -159,7 +159,8 @@ struct Nuisance {
 /// A healthy source read once, at the spec's rate, cut into one slice per group.
 #[derive(Debug)]
 struct HealthyPool {
-    index: usize,
+    /// The file as the spec names it (what the manifest records, so output does not depend on the working folder).
+    named: PathBuf,
     path: PathBuf,
     rpm: f64,
     samples: Vec<f64>,
@@ -340,7 +341,7 @@ fn load_healthy(spec: &DatasetSpec, base_dir: &Path, rate: SampleRate) -> Result
                     needed_s: spec.duration_s,
                 });
             }
-            Ok(HealthyPool { index, path, rpm: source.rpm, samples, slices })
+            Ok(HealthyPool { named: source.file.clone(), path, rpm: source.rpm, samples, slices })
         })
         .collect()
 }
@@ -565,7 +566,7 @@ fn make_record(
                     let (start, segment) = pick_segment(pool, &mut rng);
                     signal = mix_with_healthy(&signal, rate, &segment, rate, *healthy_rms_ratio).map_err(sim_err)?;
                     columns.insert("healthy_rms_ratio", healthy_rms_ratio.to_string());
-                    columns.insert("healthy_file", pool.path.display().to_string());
+                    columns.insert("healthy_file", pool.named.display().to_string());
                     columns.insert("healthy_start_s", (start as f64 / rate.hz()).to_string());
                 }
             }
@@ -576,9 +577,8 @@ fn make_record(
             let pool = &pools[(record.index as usize) % pools.len()];
             let (start, segment) = pick_segment(pool, &mut rng);
             columns.insert("source", "real_healthy".into());
-            columns.insert("healthy_file", pool.path.display().to_string());
+            columns.insert("healthy_file", pool.named.display().to_string());
             columns.insert("healthy_start_s", (start as f64 / rate.hz()).to_string());
-            let _ = pool.index;
             (segment, pool.rpm)
         }
     };

@@ -278,7 +278,7 @@ pub struct BatchResult {
 struct Upload {
     name: String,
     file: tempfile::TempPath,
-    bytes: u64,
+
 }
 
 #[derive(Debug, Default)]
@@ -373,11 +373,11 @@ pub async fn diagnose_files(
                     match outcome {
                         Ok(diagnosis) => BatchEntry {
                             index,
-                            file: name.clone(),
+                            file: name.to_string(),
                             diagnosis: Some(DiagnosisResponse { diagnosis, model: model_ref(&served) }),
                             error: None,
                         },
-                        Err(e) => BatchEntry { index, file: name.clone(), diagnosis: None, error: Some(e.into()) },
+                        Err(e) => BatchEntry { index, file: name.to_string(), diagnosis: None, error: Some(e.into()) },
                     }
                 })
                 .collect::<Vec<_>>()
@@ -437,7 +437,7 @@ async fn stream_to_scratch(
         Some(p) => p,
         None => state.upload_space.clone().try_acquire_many_owned(0).map_err(ApiError::internal)?,
     };
-    Ok((Upload { name, file: tmp, bytes }, permit))
+    Ok((Upload { name, file: tmp }, permit))
 }
 
 fn format_error(err: FormatError) -> ApiError {

@@ -87,7 +87,7 @@ impl AppState {
         let jobs = JobManagerBuilder::new(&config.data_dir)
             .workers(config.max_running_jobs)
             .max_queued(config.max_queued_jobs)
-            .kind(crate::jobs::TRAINING_SET_JOB, crate::jobs::training_set_work(Arc::clone(&models), config.data_dir.clone()))
+            .kind(crate::jobs::TRAINING_SET_JOB, crate::jobs::training_set_work(Arc::clone(&models)))
             .start()?;
         let threads = if config.diagnosis_threads == 0 {
             std::thread::available_parallelism().map(|n| n.get()).unwrap_or(2)
