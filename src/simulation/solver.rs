@@ -2,7 +2,8 @@
 //!
 //! Hot-loop choices (measured by `benches/simulate.rs`): the cage and shaft angles advance by exact rotations per half
 //! step, so each stage costs no sin/cos; the balls' directions come from a precomputed table of `2 pi j / Z`
-//! rotations; `d^e` is `exp(e ln d)` (faster than `powf` here) and only for compressed balls; each spall's angle is
+//! rotations; `K d^e` comes from a table and a short polynomial (`power.rs`; `exp(e ln d)` was 40 % of the profile)
+//! and only for compressed balls; each spall's angle is
 //! reduced once per stage, not once per ball; nothing allocates inside the loop. The rotation recurrences are
 //! re-seeded from `sin_cos` of the exact angles every 64 output samples, so rounding cannot drift.
 
@@ -10,6 +11,7 @@ use std::f64::consts::{PI, TAU};
 
 use rand::Rng;
 
+use super::power::ScaledPower;
 use super::spall::{profile_at, SpallLocation, SpallProfile};
 use super::{EffectiveParams, SimulationError};
 
@@ -22,10 +24,8 @@ pub(crate) type State = [f64; 8];
 
 #[derive(Debug, Clone, Copy)]
 enum SpallKind {
-    /// Azimuth where the spall starts.
-    Outer { start: f64 },
-    /// Azimuth where the spall starts at t = 0 (it then turns with the shaft).
-    Inner { start: f64 },
+    /// Azimuth where the spall starts (at t = 0 for an inner race spall, which then turns with the shaft).
+    Race { start: f64, turns_with_shaft: bool },
     /// `psi_outer = wrap(offset + spin)`; the inner contact is half a turn further.
     Ball { ball: usize, offset: f64, depth_inner: f64 },
 }
@@ -50,6 +50,21 @@ struct Stage {
     spin_rate: f64,
 }
 
+impl Stage {
+    /// The stage `dt` later: angles advanced at their rates, their cos/sin by the matching rotations `(cos, sin)`.
+    #[inline]
+    fn advanced(&self, dt: f64, shaft_rate: f64, cage_rotation: (f64, f64), shaft_rotation: (f64, f64)) -> Stage {
+        Stage {
+            cage: self.cage + self.cage_rate * dt,
+            cage_cs: rotate(self.cage_cs, cage_rotation),
+            shaft: self.shaft + shaft_rate * dt,
+            shaft_cs: rotate(self.shaft_cs, shaft_rotation),
+            spin: self.spin + self.spin_rate * dt,
+            ..*self
+        }
+    }
+}
+
 #[derive(Debug)]
 pub(crate) struct Model {
     balls: usize,
@@ -59,6 +74,8 @@ pub(crate) struct Model {
     ball_angle: Vec<f64>,
     stiffness: f64,
     exponent: f64,
+    /// `K d^e` by table and polynomial, for the hot loop.
+    power: ScaledPower,
     offset_force: f64,
     damping: f64,
     clearance: f64,
@@ -118,8 +135,12 @@ impl Model {
             .map(|e| {
                 let span = e.spall.span_rad;
                 let kind = match e.spall.location {
-                    SpallLocation::OuterRace { position_rad } => SpallKind::Outer { start: position_rad - span / 2.0 },
-                    SpallLocation::InnerRace { phase_rad } => SpallKind::Inner { start: phase_rad - span / 2.0 },
+                    SpallLocation::OuterRace { position_rad } => {
+                        SpallKind::Race { start: position_rad - span / 2.0, turns_with_shaft: false }
+                    }
+                    SpallLocation::InnerRace { phase_rad } => {
+                        SpallKind::Race { start: phase_rad - span / 2.0, turns_with_shaft: true }
+                    }
                     SpallLocation::Ball { ball_index, phase_rad } => SpallKind::Ball {
                         ball: ball_index as usize,
                         offset: span / 2.0 - phase_rad,
@@ -136,6 +157,7 @@ impl Model {
             ball_angle,
             stiffness: eff.contact.stiffness,
             exponent: eff.contact.exponent,
+            power: ScaledPower::new(eff.contact.stiffness, eff.contact.exponent),
             offset_force: eff.contact.offset_force_n,
             damping: eff.contact.damping_n_s_per_m,
             clearance: eff.radial_clearance_m,
@@ -229,8 +251,8 @@ impl Model {
     fn spall_bases(&self, st: &Stage, bases: &mut [f64; MAX_SPALLS]) {
         for (base, sp) in bases.iter_mut().zip(&self.spalls) {
             *base = match sp.kind {
-                SpallKind::Outer { start } => wrap(st.cage - start),
-                SpallKind::Inner { start } => wrap(st.cage - start - st.shaft),
+                SpallKind::Race { start, turns_with_shaft: false } => wrap(st.cage - start),
+                SpallKind::Race { start, turns_with_shaft: true } => wrap(st.cage - start - st.shaft),
                 SpallKind::Ball { offset, .. } => wrap(offset + st.spin),
             };
         }
@@ -243,17 +265,14 @@ impl Model {
         let mut rate = 0.0;
         for (sp, &base) in self.spalls.iter().zip(bases) {
             match sp.kind {
-                SpallKind::Outer { .. } | SpallKind::Inner { .. } => {
+                SpallKind::Race { turns_with_shaft, .. } => {
                     let mut psi = base + self.ball_angle[j];
                     if psi >= TAU {
                         psi -= TAU;
                     }
                     if psi < sp.span {
                         let (b, db) = profile_at(sp.profile, psi, sp.span);
-                        let psi_rate = match sp.kind {
-                            SpallKind::Outer { .. } => st.cage_rate,
-                            _ => st.cage_rate - self.shaft_rate,
-                        };
+                        let psi_rate = if turns_with_shaft { st.cage_rate - self.shaft_rate } else { st.cage_rate };
                         relief += sp.depth * b;
                         rate += sp.depth * db * psi_rate;
                     }
@@ -281,7 +300,7 @@ impl Model {
         (relief, rate)
     }
 
-    /// Time derivative of the state; also returns the housing acceleration along x (the sensor's reading).
+    /// Time derivative of the state; its element 4 is the housing acceleration along x, the sensor's reading.
     #[inline]
     fn derivative(&self, y: &State, st: &Stage) -> State {
         let [xh, yh, xs, ys, vxh, vyh, vxs, vys] = *y;
@@ -302,7 +321,7 @@ impl Model {
             let d = drx * c + dry * s - self.clearance - relief;
             if d > 0.0 {
                 let dv = vrx * c + vry * s + st.cage_rate * (dry * c - drx * s) - relief_rate;
-                let mut q = self.stiffness * (self.exponent * d.ln()).exp() + self.offset_force;
+                let mut q = self.power.eval(d) + self.offset_force;
                 if dv > 0.0 {
                     q += self.damping * dv;
                 }
@@ -340,16 +359,16 @@ impl Model {
         ]
     }
 
-    /// Integrates `skip + keep` output samples from `state`, pushing the housing x acceleration of the last `keep`
-    /// onto `out`. The state is left at the end of the run.
-    pub(crate) fn integrate_into<R: Rng + ?Sized>(
+    /// Integrates `skip + keep` output samples from `initial`, pushing the housing x acceleration of the last `keep`
+    /// onto `out`; returns the state at the end of the run.
+    pub(crate) fn integrate<R: Rng + ?Sized>(
         &self,
         rng: &mut R,
-        state: &mut State,
+        initial: State,
         skip: usize,
-        keep: usize,
         out: &mut Vec<f64>,
-    ) -> Result<(), SimulationError> {
+        keep: usize,
+    ) -> Result<State, SimulationError> {
         let dt = self.sample_period;
         let h = dt / f64::from(self.substeps);
         let half = 0.5 * h;
@@ -361,7 +380,7 @@ impl Model {
         let mut cage = wrap(self.cage_phase);
         let mut shaft = 0.0_f64;
         let mut spin = 0.0_f64;
-        let mut y = *state;
+        let mut y = initial;
         out.reserve(keep);
         let mut cage_rate = self.cage_rate_nominal;
         let mut spin_rate = self.spin_rate_nominal;
@@ -387,22 +406,8 @@ impl Model {
             }
             let mut st0 = Stage { cage, cage_cs, shaft, shaft_cs, spin, cage_rate, spin_rate };
             for k in 0..self.substeps {
-                let mid = Stage {
-                    cage: st0.cage + cage_rate * half,
-                    cage_cs: rotate(st0.cage_cs, cage_half),
-                    shaft: st0.shaft + self.shaft_rate * half,
-                    shaft_cs: rotate(st0.shaft_cs, shaft_half),
-                    spin: st0.spin + spin_rate * half,
-                    ..st0
-                };
-                let end = Stage {
-                    cage: mid.cage + cage_rate * half,
-                    cage_cs: rotate(mid.cage_cs, cage_half),
-                    shaft: mid.shaft + self.shaft_rate * half,
-                    shaft_cs: rotate(mid.shaft_cs, shaft_half),
-                    spin: mid.spin + spin_rate * half,
-                    ..st0
-                };
+                let mid = st0.advanced(half, self.shaft_rate, cage_half, shaft_half);
+                let end = mid.advanced(half, self.shaft_rate, cage_half, shaft_half);
                 let k1 = self.derivative(&y, &st0);
                 if k == 0 && n >= skip {
                     out.push(k1[4]);
@@ -434,21 +439,6 @@ impl Model {
             shaft = wrap(shaft + self.shaft_rate * dt);
             spin = wrap(spin + spin_rate * dt);
         }
-        *state = y;
-        Ok(())
-    }
-
-    /// Runs `skip` discarded samples then `keep` recorded ones from `initial`.
-    pub(crate) fn integrate<R: Rng + ?Sized>(
-        &self,
-        rng: &mut R,
-        initial: State,
-        skip: usize,
-        out: &mut Vec<f64>,
-        keep: usize,
-    ) -> Result<State, SimulationError> {
-        let mut state = initial;
-        self.integrate_into(rng, &mut state, skip, keep, out)?;
-        Ok(state)
+        Ok(y)
     }
 }
