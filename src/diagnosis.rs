@@ -23,8 +23,9 @@ pub enum DiagnosisError {
     #[error("window_s must be a positive number of seconds up to 3600, got {window_s}")]
     WindowLength { window_s: f64 },
     #[error(
-        "the record is too short: {samples} samples at {sample_rate_hz} Hz ({duration_s:.4} s) give a spectrum that \
-         reaches order {max_order:.2}, but the model reads up to order {needed_order:.2}; send at least {needed_s:.3} s"
+        "the record is too short: {samples} samples at {sample_rate_hz} Hz ({duration_s:.4} s) give a spectrum up to \
+         order {max_order:.2} too coarse for the model's bands (which reach order {needed_order:.2}); send at least \
+         {needed_s:.3} s"
     )]
     TooShort { samples: usize, sample_rate_hz: f64, duration_s: f64, max_order: f64, needed_order: f64, needed_s: f64 },
     #[error(
@@ -133,7 +134,22 @@ pub fn diagnose(
         });
     }
 
-    let window_len = (window_s * fs).round() as usize;
+    // A band must span a few bins, or the features of a short record are not comparable to the training ones.
+    let record_order_step = fs / samples.len().max(1) as f64 / shaft.hz();
+    let span = encoder.params().span_orders;
+    if samples.len() < window_len_for(window_s, fs) && span / record_order_step < MIN_BINS_PER_BAND {
+        let needed_s = MIN_BINS_PER_BAND / (span * shaft.hz());
+        return Err(DiagnosisError::TooShort {
+            samples: samples.len(),
+            sample_rate_hz: fs,
+            duration_s: samples.len() as f64 / fs,
+            max_order: record_order_step * (samples.len() / 2) as f64,
+            needed_order,
+            needed_s,
+        });
+    }
+
+    let window_len = window_len_for(window_s, fs);
     let ranges: Vec<std::ops::Range<usize>> = if samples.len() >= window_len && window_len >= 2 {
         let count = samples.len() / window_len;
         let tail = samples.len() - count * window_len;
@@ -246,6 +262,13 @@ pub fn diagnose(
         warnings,
         evidence,
     })
+}
+
+/// Fewest spectrum bins one encoder band may span: below it a record is too short to resolve the bands.
+pub const MIN_BINS_PER_BAND: f64 = 3.0;
+
+fn window_len_for(window_s: f64, fs: f64) -> usize {
+    (window_s * fs).round() as usize
 }
 
 /// The highest order the encoder reads on a window of `window_s` at `fs`.

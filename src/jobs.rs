@@ -505,7 +505,11 @@ impl TrainingSetRequest {
         }
         if let Some(calls) = self.calls {
             if !(1..=200).contains(&calls) {
-                return Err(DatasetError::Field { field: "calls".into(), expected: "between 1 and 200", got: calls.to_string() });
+                return Err(DatasetError::Field {
+                    field: "calls".into(),
+                    expected: "between 1 and 200",
+                    got: calls.to_string(),
+                });
             }
         }
         if self.make_default && !self.train {
@@ -535,7 +539,8 @@ pub fn training_set_work(models: Arc<crate::model_store::ModelStore>) -> JobFn {
             threads: 0,
         };
         let cancel = ctx.cancel_flag();
-        let summary = crate::dataset::generate(&spec, &options, &|done, total| ctx.progress("simulating", done, total), &cancel)?;
+        let summary =
+            crate::dataset::generate(&spec, &options, &|done, total| ctx.progress("simulating", done, total), &cancel)?;
         let result = serde_json::json!({
             "dataset_dir": out_dir.display().to_string(),
             "manifest": out_dir.join("manifest.csv").display().to_string(),

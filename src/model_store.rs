@@ -88,7 +88,8 @@ impl ModelStore {
     pub fn open(dir: &Path, default_id: &str) -> Result<Self, ModelStoreError> {
         std::fs::create_dir_all(dir).map_err(|source| ModelStoreError::Io { path: dir.to_path_buf(), source })?;
         let mut registry = Registry::default();
-        let listing = std::fs::read_dir(dir).map_err(|source| ModelStoreError::Io { path: dir.to_path_buf(), source })?;
+        let listing =
+            std::fs::read_dir(dir).map_err(|source| ModelStoreError::Io { path: dir.to_path_buf(), source })?;
         let mut paths: Vec<PathBuf> = listing
             .flatten()
             .map(|e| e.path())
@@ -168,8 +169,10 @@ impl ModelStore {
     /// CPU and disk work: call from a blocking thread.
     pub fn install(&self, id: &str, bytes: &[u8], make_default: bool) -> Result<(ModelSummary, bool), ModelStoreError> {
         check_id(id)?;
-        let model = model_file::from_bytes(bytes).map_err(|source| ModelStoreError::Invalid { id: id.to_string(), source })?;
-        check_on_reference_signal(&model).map_err(|reason| ModelStoreError::FailedReference { id: id.to_string(), reason })?;
+        let model =
+            model_file::from_bytes(bytes).map_err(|source| ModelStoreError::Invalid { id: id.to_string(), source })?;
+        check_on_reference_signal(&model)
+            .map_err(|reason| ModelStoreError::FailedReference { id: id.to_string(), reason })?;
         let path = self.dir.join(format!("{id}.spall"));
         write_atomically(&path, bytes).map_err(|source| ModelStoreError::Io { path: path.clone(), source })?;
         let served = Arc::new(ServedModel { id: id.to_string(), model, loaded_at: now_rfc3339(), path });

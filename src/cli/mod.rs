@@ -224,7 +224,9 @@ pub fn parse_geometry(text: &str) -> anyhow::Result<BearingGeometry> {
         anyhow::bail!("bearing geometry '{text}': expected a preset name or Z,ball_mm,pitch_mm[,contact_deg]");
     }
     let number = |i: usize, what: &str| -> anyhow::Result<f64> {
-        parts[i].parse::<f64>().with_context(|| format!("bearing geometry '{text}': {what} '{}' is not a number", parts[i]))
+        parts[i]
+            .parse::<f64>()
+            .with_context(|| format!("bearing geometry '{text}': {what} '{}' is not a number", parts[i]))
     };
     let z: u32 = parts[0]
         .parse()
@@ -333,18 +335,22 @@ struct FileDiagnosis {
 
 fn diagnose_files(args: &DiagnoseArgs, out: &mut dyn Write) -> anyhow::Result<()> {
     use rayon::prelude::*;
-    let model = crate::model_file::load(&args.model).with_context(|| format!("loading model {}", args.model.display()))?;
+    let model =
+        crate::model_file::load(&args.model).with_context(|| format!("loading model {}", args.model.display()))?;
     let options = DiagnoseOptions { window_s: args.window_s, include_evidence: false };
     let results: Vec<FileDiagnosis> = args
         .files
         .par_iter()
         .map(|path| {
             let outcome = LoadedSignal::load(path, &args.input).and_then(|signal| {
-                diagnose(&model, &signal.samples, signal.sample_rate, signal.shaft, options).map_err(anyhow::Error::from)
+                diagnose(&model, &signal.samples, signal.sample_rate, signal.shaft, options)
+                    .map_err(anyhow::Error::from)
             });
             match outcome {
                 Ok(d) => FileDiagnosis { file: path.display().to_string(), diagnosis: Some(d), error: None },
-                Err(e) => FileDiagnosis { file: path.display().to_string(), diagnosis: None, error: Some(format!("{e:#}")) },
+                Err(e) => {
+                    FileDiagnosis { file: path.display().to_string(), diagnosis: None, error: Some(format!("{e:#}")) }
+                }
             }
         })
         .collect();
@@ -484,7 +490,9 @@ fn dataset(args: &DatasetArgs, out: &mut dyn Write) -> anyhow::Result<()> {
 fn healthy_source(text: &str, rpm: Option<f64>, sample_rate_hz: Option<f64>) -> anyhow::Result<HealthySource> {
     // `FILE:CHANNEL`, but a Windows drive letter or a path with ':' in a folder name is still a file.
     let (file, channel) = match text.rsplit_once(':') {
-        Some((file, channel)) if !channel.contains('/') && Path::new(file).exists() => (file, Some(channel.to_string())),
+        Some((file, channel)) if !channel.contains('/') && Path::new(file).exists() => {
+            (file, Some(channel.to_string()))
+        }
         _ => (text, None),
     };
     let path = PathBuf::from(file);
@@ -493,9 +501,9 @@ fn healthy_source(text: &str, rpm: Option<f64>, sample_rate_hz: Option<f64>) -> 
         &crate::formats::ReadOptions { channel: channel.clone(), ..Default::default() },
     )
     .with_context(|| format!("--healthy {text}"))?;
-    let rpm = rpm.or(recording.shaft_speed.map(ShaftSpeed::rpm)).with_context(|| {
-        format!("--healthy {text}: the file states no shaft speed; give --healthy-rpm")
-    })?;
+    let rpm = rpm
+        .or(recording.shaft_speed.map(ShaftSpeed::rpm))
+        .with_context(|| format!("--healthy {text}: the file states no shaft speed; give --healthy-rpm"))?;
     let path = std::fs::canonicalize(&path).unwrap_or(path);
     Ok(HealthySource {
         file: path,

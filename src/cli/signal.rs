@@ -44,10 +44,9 @@ impl LoadedSignal {
                 rate
             }
             (None, Some(rate)) => rate,
-            (None, None) => anyhow::bail!(
-                "{}: the file does not state its sample rate; give --sample-rate-hz",
-                path.display()
-            ),
+            (None, None) => {
+                anyhow::bail!("{}: the file does not state its sample rate; give --sample-rate-hz", path.display())
+            }
         };
         let shaft = match (input.rpm, recording.shaft_speed) {
             (Some(rpm), _) => ShaftSpeed::from_rpm(rpm).context("--rpm")?,

@@ -161,7 +161,6 @@ struct Nuisance {
 struct HealthyPool {
     /// The file as the spec names it (what the manifest records, so output does not depend on the working folder).
     named: PathBuf,
-    path: PathBuf,
     rpm: f64,
     samples: Vec<f64>,
     /// Sample range of each group's slice.
@@ -189,7 +188,17 @@ fn plan(spec: &DatasetSpec, bearing: BearingGeometry) -> Vec<PlannedRecord> {
                             for _ in 0..spec.samples_per_configuration {
                                 let mut rng = record_rng(spec.seed, index);
                                 records.push(plan_simulated(
-                                    spec, bearing, group, g, index, fault, rpm, load, span_deg, depth_ratio, &mut rng,
+                                    spec,
+                                    bearing,
+                                    group,
+                                    g,
+                                    index,
+                                    fault,
+                                    rpm,
+                                    load,
+                                    span_deg,
+                                    depth_ratio,
+                                    &mut rng,
                                 ));
                                 index += 1;
                             }
@@ -229,7 +238,8 @@ fn plan_simulated(
     depth_ratio: f64,
     rng: &mut ChaCha8Rng,
 ) -> PlannedRecord {
-    let jitter = if group.speed_jitter > 0.0 { rng.random_range(-group.speed_jitter..=group.speed_jitter) } else { 0.0 };
+    let jitter =
+        if group.speed_jitter > 0.0 { rng.random_range(-group.speed_jitter..=group.speed_jitter) } else { 0.0 };
     let nuisance = Nuisance {
         rpm: rpm * (1.0 + jitter),
         static_load_n: load,
@@ -246,7 +256,9 @@ fn plan_simulated(
     let depth = DepthSpec::Ratio(depth_ratio);
     let location = match fault {
         // Outer race spalls sit in the load zone (centred at 0 rad), within +-15 degrees of its centre.
-        FaultLabel::OuterRace => SpallLocation::OuterRace { position_rad: rng.random_range(-15.0f64..=15.0).to_radians() },
+        FaultLabel::OuterRace => {
+            SpallLocation::OuterRace { position_rad: rng.random_range(-15.0f64..=15.0).to_radians() }
+        }
         FaultLabel::InnerRace => SpallLocation::InnerRace { phase_rad: rng.random_range(0.0..TAU) },
         _ => SpallLocation::Ball {
             ball_index: rng.random_range(0..bearing.rolling_elements()),
@@ -309,8 +321,11 @@ fn load_healthy(spec: &DatasetSpec, base_dir: &Path, rate: SampleRate) -> Result
                 ));
             }
             let opts = ReadOptions { channel: source.channel.clone(), ..ReadOptions::default() };
-            let recording = read_recording(&path, &opts)
-                .map_err(|source| DatasetError::Healthy { index, path: path.clone(), source })?;
+            let recording = read_recording(&path, &opts).map_err(|source| DatasetError::Healthy {
+                index,
+                path: path.clone(),
+                source,
+            })?;
             let source_rate = match (source.sample_rate_hz, recording.sample_rate) {
                 (Some(hz), _) => SampleRate::new(hz).map_err(|e| {
                     DatasetError::field(&format!("healthy[{index}].sample_rate_hz"), "a valid rate", e.to_string())
@@ -341,7 +356,7 @@ fn load_healthy(spec: &DatasetSpec, base_dir: &Path, rate: SampleRate) -> Result
                     needed_s: spec.duration_s,
                 });
             }
-            Ok(HealthyPool { named: source.file.clone(), path, rpm: source.rpm, samples, slices })
+            Ok(HealthyPool { named: source.file.clone(), rpm: source.rpm, samples, slices })
         })
         .collect()
 }
@@ -425,7 +440,8 @@ pub fn generate(
     let bearing = spec.bearing.resolve()?;
     let rate = SampleRate::new(spec.sample_rate_hz)
         .map_err(|e| DatasetError::field("sample_rate_hz", "a valid sample rate", e.to_string()))?;
-    let records: Vec<PlannedRecord> = plan(spec, bearing).into_iter().filter(|r| opts.shard.contains(r.index)).collect();
+    let records: Vec<PlannedRecord> =
+        plan(spec, bearing).into_iter().filter(|r| opts.shard.contains(r.index)).collect();
     // Check every simulation before any work, so a bad spec fails at once and names the record.
     for record in &records {
         if let RecordKind::Simulated { params, .. } = &record.kind {
@@ -485,7 +501,13 @@ pub fn generate(
     Ok(summary)
 }
 
-fn summarise(spec: &DatasetSpec, shard: Shard, manifest: &Manifest, threads: usize, wall_time_s: f64) -> DatasetSummary {
+fn summarise(
+    spec: &DatasetSpec,
+    shard: Shard,
+    manifest: &Manifest,
+    threads: usize,
+    wall_time_s: f64,
+) -> DatasetSummary {
     let mut per_label = BTreeMap::new();
     let mut per_group = BTreeMap::new();
     let mut per_group_and_label: BTreeMap<String, BTreeMap<String, u64>> = BTreeMap::new();
@@ -617,7 +639,8 @@ pub fn merge_shards(parts: &[PathBuf], out_dir: &Path) -> Result<DatasetSummary,
     std::fs::create_dir_all(out_dir).map_err(|source| DatasetError::Io { path: out_dir.to_path_buf(), source })?;
     for part in parts {
         let spec_path = part.join("spec.toml");
-        let text = std::fs::read_to_string(&spec_path).map_err(|source| DatasetError::Io { path: spec_path.clone(), source })?;
+        let text = std::fs::read_to_string(&spec_path)
+            .map_err(|source| DatasetError::Io { path: spec_path.clone(), source })?;
         match &spec_text {
             None => spec_text = Some((spec_path.clone(), text)),
             Some((first, first_text)) if *first_text != text => {
@@ -637,7 +660,10 @@ pub fn merge_shards(parts: &[PathBuf], out_dir: &Path) -> Result<DatasetSummary,
             .collect();
         names.sort();
         if names.is_empty() {
-            return Err(merge_err(format!("{} holds no manifest-shard-*.csv (an unfinished or unsharded run)", part.display())));
+            return Err(merge_err(format!(
+                "{} holds no manifest-shard-*.csv (an unfinished or unsharded run)",
+                part.display()
+            )));
         }
         for name in names {
             let digits: Vec<u32> = name
@@ -647,13 +673,24 @@ pub fn merge_shards(parts: &[PathBuf], out_dir: &Path) -> Result<DatasetSummary,
                 .filter_map(|d| d.parse().ok())
                 .collect();
             let [index, of] = digits[..] else {
-                return Err(merge_err(format!("{}: cannot read the shard number from the file name", part.join(&name).display())));
+                return Err(merge_err(format!(
+                    "{}: cannot read the shard number from the file name",
+                    part.join(&name).display()
+                )));
             };
             if *count.get_or_insert(of) != of {
-                return Err(merge_err(format!("{} is a shard of {of}, others are shards of {}", name, count.unwrap_or(of))));
+                return Err(merge_err(format!(
+                    "{} is a shard of {of}, others are shards of {}",
+                    name,
+                    count.unwrap_or(of)
+                )));
             }
             if let Some(previous) = shards.insert(index, part.clone()) {
-                return Err(merge_err(format!("shard {index}/{of} appears twice: in {} and {}", previous.display(), part.display())));
+                return Err(merge_err(format!(
+                    "shard {index}/{of} appears twice: in {} and {}",
+                    previous.display(),
+                    part.display()
+                )));
             }
             let manifest = Manifest::load(&part.join(&name))?;
             let summary_path = part.join(name.replace("manifest-", "summary-").replace(".csv", ".json"));
@@ -663,14 +700,16 @@ pub fn merge_shards(parts: &[PathBuf], out_dir: &Path) -> Result<DatasetSummary,
                 }
             }
             for entry in manifest.entries {
-                let record: u64 = entry.metadata_value("record").and_then(|r| r.parse().ok()).ok_or_else(|| {
-                    merge_err(format!("{}: line {} has no record number", name, entry.line))
-                })?;
+                let record: u64 = entry
+                    .metadata_value("record")
+                    .and_then(|r| r.parse().ok())
+                    .ok_or_else(|| merge_err(format!("{}: line {} has no record number", name, entry.line)))?;
                 if part.as_path() != out_dir {
                     let from = part.join(&entry.file);
                     let to = out_dir.join(&entry.file);
                     if let Some(dir) = to.parent() {
-                        std::fs::create_dir_all(dir).map_err(|source| DatasetError::Io { path: dir.to_path_buf(), source })?;
+                        std::fs::create_dir_all(dir)
+                            .map_err(|source| DatasetError::Io { path: dir.to_path_buf(), source })?;
                     }
                     std::fs::copy(&from, &to).map_err(|source| DatasetError::Io { path: from.clone(), source })?;
                 }

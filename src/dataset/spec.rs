@@ -210,21 +210,20 @@ pub struct DatasetSpec {
 /// Most records one spec may ask for; a larger campaign is several specs or shards of a bigger machine's work.
 pub const MAX_RECORDS: u64 = 1_000_000;
 
-const PRESETS: [(&str, &str); 2] = [
-    ("thesis-table6", include_str!("presets/thesis-table6.toml")),
-    ("cwru-de", include_str!("presets/cwru-de.toml")),
-];
+const PRESETS: [(&str, &str); 2] =
+    [("thesis-table6", include_str!("presets/thesis-table6.toml")), ("cwru-de", include_str!("presets/cwru-de.toml"))];
 
 impl DatasetSpec {
     /// Parse TOML text; unknown fields and wrong types are errors naming the field and line.
     pub fn from_toml(source: &str, text: &str) -> Result<Self, DatasetError> {
-        toml::from_str(text).map_err(|e| DatasetError::Parse { source_name: source.to_string(), message: e.to_string() })
+        toml::from_str(text)
+            .map_err(|e| DatasetError::Parse { source_name: source.to_string(), message: e.to_string() })
     }
 
     /// Read a spec file.
     pub fn load(path: &Path) -> Result<(Self, PathBuf), DatasetError> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|source| DatasetError::Io { path: path.to_path_buf(), source })?;
+        let text =
+            std::fs::read_to_string(path).map_err(|source| DatasetError::Io { path: path.to_path_buf(), source })?;
         let spec = Self::from_toml(&path.display().to_string(), &text)?;
         Ok((spec, path.parent().map(Path::to_path_buf).unwrap_or_default()))
     }
@@ -244,7 +243,8 @@ impl DatasetSpec {
 
     /// The TOML text of the spec (what the output folder keeps a copy of).
     pub fn to_toml(&self) -> Result<String, DatasetError> {
-        toml::to_string_pretty(self).map_err(|e| DatasetError::Parse { source_name: self.name.clone(), message: e.to_string() })
+        toml::to_string_pretty(self)
+            .map_err(|e| DatasetError::Parse { source_name: self.name.clone(), message: e.to_string() })
     }
 
     /// Number of records the spec describes.
@@ -252,10 +252,18 @@ impl DatasetSpec {
         self.groups
             .iter()
             .map(|g| {
-                let configs = [g.faults.len(), g.speeds_rpm.len(), g.static_loads_n.len(), g.spans_deg.len(), g.depth_ratios.len()]
-                    .iter()
-                    .fold(1u64, |acc, &n| acc.saturating_mul(n as u64));
-                configs.saturating_mul(u64::from(self.samples_per_configuration)).saturating_add(u64::from(g.healthy_samples))
+                let configs = [
+                    g.faults.len(),
+                    g.speeds_rpm.len(),
+                    g.static_loads_n.len(),
+                    g.spans_deg.len(),
+                    g.depth_ratios.len(),
+                ]
+                .iter()
+                .fold(1u64, |acc, &n| acc.saturating_mul(n as u64));
+                configs
+                    .saturating_mul(u64::from(self.samples_per_configuration))
+                    .saturating_add(u64::from(g.healthy_samples))
             })
             .fold(0u64, u64::saturating_add)
     }
@@ -310,7 +318,11 @@ impl DatasetSpec {
             }
             let has_faults = !g.faults.is_empty();
             if !has_faults && g.healthy_samples == 0 {
-                return Err(DatasetError::field(&at("faults"), "at least one fault or some healthy_samples", "none".into()));
+                return Err(DatasetError::field(
+                    &at("faults"),
+                    "at least one fault or some healthy_samples",
+                    "none".into(),
+                ));
             }
             if has_faults {
                 for (field, list) in [("speeds_rpm", &g.speeds_rpm), ("static_loads_n", &g.static_loads_n)] {
@@ -329,17 +341,29 @@ impl DatasetSpec {
             }
             for (j, &load) in g.static_loads_n.iter().enumerate() {
                 if !(load.is_finite() && (0.0..=1e7).contains(&load)) {
-                    return Err(DatasetError::field(&at(&format!("static_loads_n[{j}]")), "between 0 and 1e7 N", load.to_string()));
+                    return Err(DatasetError::field(
+                        &at(&format!("static_loads_n[{j}]")),
+                        "between 0 and 1e7 N",
+                        load.to_string(),
+                    ));
                 }
             }
             for (j, &span) in g.spans_deg.iter().enumerate() {
                 if !(span.is_finite() && span > 0.0 && span < 360.0) {
-                    return Err(DatasetError::field(&at(&format!("spans_deg[{j}]")), "in (0, 360) degrees", span.to_string()));
+                    return Err(DatasetError::field(
+                        &at(&format!("spans_deg[{j}]")),
+                        "in (0, 360) degrees",
+                        span.to_string(),
+                    ));
                 }
             }
             for (j, &ratio) in g.depth_ratios.iter().enumerate() {
                 if !(ratio.is_finite() && ratio > 0.0 && ratio <= 1.0) {
-                    return Err(DatasetError::field(&at(&format!("depth_ratios[{j}]")), "in (0, 1]", ratio.to_string()));
+                    return Err(DatasetError::field(
+                        &at(&format!("depth_ratios[{j}]")),
+                        "in (0, 1]",
+                        ratio.to_string(),
+                    ));
                 }
             }
             if !(g.speed_jitter.is_finite() && (0.0..0.5).contains(&g.speed_jitter)) {
@@ -357,7 +381,11 @@ impl DatasetSpec {
                 return Err(DatasetError::field(
                     &at("healthy_rms_ratio"),
                     "no mixing and no healthy_samples when the spec lists no healthy sources",
-                    format!("healthy_rms_ratio up to {}, healthy_samples {}", g.healthy_rms_ratio.high(), g.healthy_samples),
+                    format!(
+                        "healthy_rms_ratio up to {}, healthy_samples {}",
+                        g.healthy_rms_ratio.high(),
+                        g.healthy_samples
+                    ),
                 ));
             }
         }

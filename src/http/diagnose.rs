@@ -94,7 +94,9 @@ pub(super) fn store_error(err: ModelStoreError) -> ApiError {
             "no default model is loaded; upload one with PUT /v1/admin/models/{id}?default=true",
             30,
         ),
-        ModelStoreError::NotFound { id } => ApiError::not_found(format!("no model '{id}' is loaded")).with_field("model"),
+        ModelStoreError::NotFound { id } => {
+            ApiError::not_found(format!("no model '{id}' is loaded")).with_field("model")
+        }
         ModelStoreError::BadId { .. } => ApiError::malformed(err.to_string()).with_field("id"),
         ModelStoreError::IsDefault { .. } => ApiError::conflict(err.to_string()),
         ModelStoreError::Invalid { .. } | ModelStoreError::FailedReference { .. } => {
@@ -126,9 +128,12 @@ fn operating(sample_rate_hz: Option<f64>, rpm: Option<f64>, hz: Option<f64>) -> 
     let sample_rate_hz = sample_rate_hz.ok_or_else(|| {
         ApiError::invalid("sample_rate_hz", "sample_rate_hz is required (the record's sample rate in Hz)")
     })?;
-    let sample_rate = SampleRate::new(sample_rate_hz).map_err(|e| ApiError::invalid("sample_rate_hz", e.to_string()))?;
+    let sample_rate =
+        SampleRate::new(sample_rate_hz).map_err(|e| ApiError::invalid("sample_rate_hz", e.to_string()))?;
     let shaft = match (rpm, hz) {
-        (Some(rpm), None) => ShaftSpeed::from_rpm(rpm).map_err(|e| ApiError::invalid("shaft_speed_rpm", e.to_string()))?,
+        (Some(rpm), None) => {
+            ShaftSpeed::from_rpm(rpm).map_err(|e| ApiError::invalid("shaft_speed_rpm", e.to_string()))?
+        }
         (None, Some(hz)) => ShaftSpeed::from_hz(hz).map_err(|e| ApiError::invalid("shaft_speed_hz", e.to_string()))?,
         (Some(_), Some(_)) => {
             return Err(ApiError::invalid("shaft_speed_hz", "give shaft_speed_rpm or shaft_speed_hz, not both"))
@@ -155,7 +160,10 @@ fn check_samples(samples: &[f64], max_samples: usize) -> Result<(), ApiError> {
         .with_field("acceleration"));
     }
     if let Some(i) = samples.iter().position(|v| !v.is_finite()) {
-        return Err(ApiError::invalid("acceleration", format!("sample {i} is {}, every sample must be finite", samples[i])));
+        return Err(ApiError::invalid(
+            "acceleration",
+            format!("sample {i} is {}, every sample must be finite", samples[i]),
+        ));
     }
     Ok(())
 }
@@ -171,9 +179,10 @@ pub async fn diagnose_record(
     let body = body.map_err(body_error)?;
     let content_type = headers.get(header::CONTENT_TYPE).and_then(|v| v.to_str().ok()).unwrap_or("");
     let mime = content_type.split(';').next().unwrap_or("").trim().to_ascii_lowercase();
-    let permit = state.diagnose_permits.clone().try_acquire_owned().map_err(|_| {
-        ApiError::unavailable("the service is at its limit of concurrent diagnoses; retry shortly", 1)
-    })?;
+    let permit =
+        state.diagnose_permits.clone().try_acquire_owned().map_err(|_| {
+            ApiError::unavailable("the service is at its limit of concurrent diagnoses; retry shortly", 1)
+        })?;
     let max_samples = state.config.max_samples;
     let include_evidence = query.include == Some(Include::Spectrum);
     let (samples, op, model_id, window_s) = match mime.as_str() {
@@ -183,9 +192,7 @@ pub async fn diagnose_record(
                     "with a JSON body, give sample_rate_hz and the shaft speed in the body, not the query",
                 ));
             }
-            let request = state
-                .run_cpu(move || parse_json_request(&body))
-                .await??;
+            let request = state.run_cpu(move || parse_json_request(&body)).await??;
             let op = operating(Some(request.sample_rate_hz), request.shaft_speed_rpm, request.shaft_speed_hz)?;
             let model_id = request.model.or(query.model);
             (request.acceleration, op, model_id, request.window_s.or(query.window_s))
@@ -205,13 +212,15 @@ pub async fn diagnose_record(
                 .with_field("acceleration"));
             }
             let op = operating(query.sample_rate_hz, query.shaft_speed_rpm, query.shaft_speed_hz)?;
-            let samples = body
-                .chunks_exact(4)
-                .map(|b| f64::from(f32::from_le_bytes([b[0], b[1], b[2], b[3]])))
-                .collect();
+            let samples =
+                body.chunks_exact(4).map(|b| f64::from(f32::from_le_bytes([b[0], b[1], b[2], b[3]]))).collect();
             (samples, op, query.model, query.window_s)
         }
-        "" => return Err(ApiError::unsupported_media("give a Content-Type: application/json or application/octet-stream")),
+        "" => {
+            return Err(ApiError::unsupported_media(
+                "give a Content-Type: application/json or application/octet-stream",
+            ))
+        }
         other => {
             return Err(ApiError::unsupported_media(format!(
                 "Content-Type '{other}' is not accepted: use application/json or application/octet-stream (f32 LE)"
@@ -278,7 +287,6 @@ pub struct BatchResult {
 struct Upload {
     name: String,
     file: tempfile::TempPath,
-
 }
 
 #[derive(Debug, Default)]
@@ -291,23 +299,26 @@ struct BatchFields {
 }
 
 fn number_field(name: &str, text: &str) -> Result<f64, ApiError> {
-    text.trim().parse::<f64>().map_err(|_| ApiError::invalid(name, format!("form field {name} '{text}' is not a number")))
+    text.trim()
+        .parse::<f64>()
+        .map_err(|_| ApiError::invalid(name, format!("form field {name} '{text}' is not a number")))
 }
 
 /// `POST /v1/diagnose/files`.
 pub async fn diagnose_files(
     State(state): State<AppState>,
     query: Result<Query<DiagnoseQuery>, QueryRejection>,
+    headers: HeaderMap,
     multipart: Result<Multipart, axum::extract::multipart::MultipartRejection>,
 ) -> Result<Json<BatchResult>, ApiError> {
     let Query(query) = query.map_err(query_error)?;
-    let mut multipart = multipart.map_err(|e| {
-        if e.status() == StatusCode::UNSUPPORTED_MEDIA_TYPE || e.body_text().contains("Content-Type") {
-            ApiError::unsupported_media(format!("send multipart/form-data: {}", e.body_text()))
-        } else {
-            ApiError::malformed(e.body_text())
-        }
-    })?;
+    let content_type = headers.get(header::CONTENT_TYPE).and_then(|v| v.to_str().ok()).unwrap_or("");
+    if !content_type.trim().to_ascii_lowercase().starts_with("multipart/form-data") {
+        return Err(ApiError::unsupported_media(format!(
+            "send the files as multipart/form-data, not '{content_type}'"
+        )));
+    }
+    let mut multipart = multipart.map_err(|e| ApiError::malformed(format!("bad multipart body: {}", e.body_text())))?;
     let scratch = state.config.data_dir.join("uploads");
     tokio::fs::create_dir_all(&scratch).await.map_err(ApiError::internal)?;
     let mut uploads: Vec<Upload> = Vec::new();
@@ -337,7 +348,8 @@ pub async fn diagnose_files(
             uploads.push(upload);
             continue;
         }
-        let text = field.text().await.map_err(|e| ApiError::malformed(format!("form field {name}: {}", e.body_text())))?;
+        let text =
+            field.text().await.map_err(|e| ApiError::malformed(format!("form field {name}: {}", e.body_text())))?;
         match name.as_str() {
             "shaft_speed_rpm" => fields.shaft_speed_rpm = Some(number_field(&name, &text)?),
             "sample_rate_hz" => fields.sample_rate_hz = Some(number_field(&name, &text)?),
@@ -361,7 +373,8 @@ pub async fn diagnose_files(
     let include_evidence = query.include == Some(Include::Spectrum);
     let max_samples = state.config.max_samples;
     let served = Arc::clone(&model);
-    let uploads_for_cpu: Vec<(String, PathBuf)> = uploads.iter().map(|u| (u.name.clone(), u.file.to_path_buf())).collect();
+    let uploads_for_cpu: Vec<(String, PathBuf)> =
+        uploads.iter().map(|u| (u.name.clone(), u.file.to_path_buf())).collect();
     let entries = state
         .run_cpu(move || {
             use rayon::prelude::*;
@@ -399,11 +412,8 @@ async fn stream_to_scratch(
     name: String,
     mut field: axum::extract::multipart::Field<'_>,
 ) -> Result<(Upload, tokio::sync::OwnedSemaphorePermit), ApiError> {
-    let tmp = tempfile::Builder::new()
-        .prefix("upload-")
-        .tempfile_in(scratch)
-        .map_err(ApiError::internal)?
-        .into_temp_path();
+    let tmp =
+        tempfile::Builder::new().prefix("upload-").tempfile_in(scratch).map_err(ApiError::internal)?.into_temp_path();
     let mut file = tokio::fs::File::create(&tmp).await.map_err(ApiError::internal)?;
     let mut bytes: u64 = 0;
     let mut held: Option<tokio::sync::OwnedSemaphorePermit> = None;
@@ -468,6 +478,12 @@ fn diagnose_file(
         e
     })?;
     check_samples(&recording.samples, max_samples)?;
-    diagnose(&model.model, &recording.samples, op.sample_rate, op.shaft, DiagnoseOptions { window_s: fields.window_s, include_evidence })
-        .map_err(diagnosis_error)
+    diagnose(
+        &model.model,
+        &recording.samples,
+        op.sample_rate,
+        op.shaft,
+        DiagnoseOptions { window_s: fields.window_s, include_evidence },
+    )
+    .map_err(diagnosis_error)
 }

@@ -99,7 +99,8 @@ impl AppState {
             .thread_name(|i| format!("spall-diagnose-{i}"))
             .build()
             .map_err(|e| StartupError::ThreadPool(e.to_string()))?;
-        let upload_permits = (config.upload_space_bytes / (64 * 1024)).clamp(1, tokio::sync::Semaphore::MAX_PERMITS as u64);
+        let upload_permits =
+            (config.upload_space_bytes / (64 * 1024)).clamp(1, tokio::sync::Semaphore::MAX_PERMITS as u64);
         Ok(Self {
             diagnose_permits: Arc::new(tokio::sync::Semaphore::new(config.max_concurrent_diagnoses.max(1))),
             upload_space: Arc::new(tokio::sync::Semaphore::new(upload_permits as usize)),

@@ -1,0 +1,232 @@
+//! Simulated training sets: determinism, shards and their merge, healthy mixing, and spec errors naming the field.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::AtomicBool;
+
+use spall::dataset::{generate, merge_shards, DatasetError, DatasetSpec, GenerateOptions, Shard};
+use spall::formats::manifest::Manifest;
+
+/// A small spec: two groups on the CWRU bearing, 0.25 s at 12 kHz, mixed with the real healthy baseline.
+const SMALL_SPEC: &str = r#"
+name = "small"
+seed = 7
+bearing = "6205-cwru-de"
+contact = { law = "dry_hertz", damping_n_s_per_m = 20.0 }
+duration_s = 0.25
+sample_rate_hz = 12000.0
+settling_s = 0.02
+samples_per_configuration = 2
+
+[[healthy]]
+file = "../shared/data/cwru/normal_0_97.mat"
+channel = "X097_DE_time"
+sample_rate_hz = 48000.0
+rpm = 1796.0
+part = "first_half"
+
+[[groups]]
+name = "g1"
+faults = ["outer_race", "inner_race"]
+speeds_rpm = [1797.0]
+static_loads_n = [300.0]
+spans_deg = [1.8]
+depth_ratios = [0.9]
+unbalance_kg_m = [1.0e-5, 1.0e-4]
+misalignment_force_n = [0.0, 10.0]
+cage_slip = true
+snr_db = [0.0, 10.0]
+healthy_rms_ratio = [0.5, 2.0]
+healthy_samples = 2
+
+[[groups]]
+name = "g2"
+faults = ["ball"]
+speeds_rpm = [1750.0]
+static_loads_n = [500.0]
+spans_deg = [8.0]
+depth_ratios = [0.3]
+looseness_force_n = 5.0
+rig_stiffness_scale = [0.6, 0.8]
+snr_db = 5.0
+healthy_rms_ratio = 1.0
+healthy_samples = 1
+"#;
+
+fn small_spec() -> DatasetSpec {
+    DatasetSpec::from_toml("small", SMALL_SPEC).unwrap()
+}
+
+fn options(out_dir: &Path, shard: Shard) -> GenerateOptions {
+    GenerateOptions { base_dir: PathBuf::from("."), out_dir: out_dir.to_path_buf(), shard, threads: 2 }
+}
+
+fn no_progress(_: u64, _: u64) {}
+
+/// Every file under `dir` (relative path -> bytes), leaving out the summaries, whose wall time differs run to run.
+fn tree(dir: &Path) -> BTreeMap<String, Vec<u8>> {
+    let mut out = BTreeMap::new();
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        for entry in std::fs::read_dir(&d).unwrap().flatten() {
+            let path = entry.path();
+            if path.is_dir() {
+                stack.push(path);
+            } else {
+                let rel = path.strip_prefix(dir).unwrap().display().to_string();
+                if !rel.starts_with("summary") {
+                    out.insert(rel, std::fs::read(&path).unwrap());
+                }
+            }
+        }
+    }
+    out
+}
+
+#[test]
+fn same_spec_and_seed_give_byte_identical_output_and_shards_merge_to_it() {
+    let spec = small_spec();
+    let cancel = AtomicBool::new(false);
+    let a = tempfile::tempdir().unwrap();
+    let b = tempfile::tempdir().unwrap();
+    let summary = generate(&spec, &options(a.path(), Shard::WHOLE), &no_progress, &cancel).unwrap();
+    // 2 faults x 2 repeats + 2 healthy in g1; 1 x 2 + 1 in g2.
+    assert_eq!(summary.records, 9);
+    assert_eq!(summary.per_label["healthy"], 3);
+    assert_eq!(summary.per_group["g2"], 3);
+    // A different thread count must not change a byte.
+    let mut single = options(b.path(), Shard::WHOLE);
+    single.threads = 1;
+    generate(&spec, &single, &no_progress, &cancel).unwrap();
+    let whole = tree(a.path());
+    assert_eq!(whole, tree(b.path()), "two runs of one spec differ");
+
+    // Three shards in separate folders, merged, give the same manifest and signals.
+    let parts: Vec<tempfile::TempDir> = (0..3).map(|_| tempfile::tempdir().unwrap()).collect();
+    for (k, part) in parts.iter().enumerate() {
+        let s =
+            generate(&spec, &options(part.path(), Shard::new(k as u32, 3).unwrap()), &no_progress, &cancel).unwrap();
+        assert_eq!(s.records, [3, 3, 3][k]);
+        assert!(!part.path().join("manifest.csv").exists(), "a shard never writes the whole set's manifest");
+    }
+    let merged = tempfile::tempdir().unwrap();
+    let part_dirs: Vec<PathBuf> = parts.iter().map(|p| p.path().to_path_buf()).collect();
+    let merged_summary = merge_shards(&part_dirs, merged.path()).unwrap();
+    assert_eq!(merged_summary.records, 9);
+    let merged_tree = tree(merged.path());
+    for (file, bytes) in &whole {
+        assert_eq!(merged_tree.get(file), Some(bytes), "{file} differs after merging shards");
+    }
+
+    // A missing shard is an error that names it.
+    let err = merge_shards(&part_dirs[..2], tempfile::tempdir().unwrap().path()).unwrap_err();
+    assert!(err.to_string().contains("2/3"), "{err}");
+}
+
+#[test]
+fn manifest_rows_carry_the_fault_parameters_and_read_back() {
+    let spec = small_spec();
+    let dir = tempfile::tempdir().unwrap();
+    generate(&spec, &options(dir.path(), Shard::WHOLE), &no_progress, &AtomicBool::new(false)).unwrap();
+    let manifest = Manifest::load(&dir.path().join("manifest.csv")).unwrap();
+    assert_eq!(manifest.entries.len(), 9);
+    for entry in &manifest.entries {
+        let recording = manifest.load_recording(entry, &Default::default()).unwrap();
+        assert_eq!(recording.samples.len(), 3000, "{}", entry.file);
+        assert!(recording.samples.iter().all(|v| v.is_finite()));
+        let source = entry.metadata_value("source").unwrap();
+        if entry.label == spall::domain::FaultLabel::Healthy {
+            assert_eq!(source, "real_healthy");
+            // The first half of the healthy record only: 243,938 samples at 48 kHz, half is 2.54 s.
+            let start: f64 = entry.metadata_value("healthy_start_s").unwrap().parse().unwrap();
+            assert!(start + 0.25 <= 2.541, "healthy segment at {start} s passes the first half");
+        } else {
+            assert_eq!(source, "simulated");
+            let depth: f64 = entry.metadata_value("depth_m").unwrap().parse().unwrap();
+            let max: f64 = entry.metadata_value("max_depth_m").unwrap().parse().unwrap();
+            let ratio: f64 = entry.metadata_value("depth_ratio").unwrap().parse().unwrap();
+            assert!((depth - ratio * max).abs() <= 1e-12 + 1e-9 * max, "{depth} vs {ratio} x {max}");
+            assert_eq!(entry.metadata_value("healthy_file").unwrap(), "../shared/data/cwru/normal_0_97.mat");
+        }
+    }
+    // The two groups mix their healthy background from disjoint slices of the healthy record.
+    let starts = |group: &str| -> Vec<f64> {
+        manifest
+            .entries
+            .iter()
+            .filter(|e| e.group == group)
+            .filter_map(|e| e.metadata_value("healthy_start_s").and_then(|v| v.parse().ok()))
+            .collect()
+    };
+    let g1_max = starts("g1").into_iter().fold(0.0f64, f64::max);
+    let g2_min = starts("g2").into_iter().fold(f64::INFINITY, f64::min);
+    assert!(g1_max + 0.25 <= g2_min + 1e-9, "group slices overlap: g1 up to {g1_max} s, g2 from {g2_min} s");
+}
+
+#[test]
+fn bad_specs_name_the_field() {
+    let cases: [(&str, &str, &str); 6] = [
+        ("spans_deg = [1.8]", "spans_deg = [0.0]", "groups[0].spans_deg[0]"),
+        ("spans_deg = [1.8]", "spans_deg = [400.0]", "groups[0].spans_deg[0]"),
+        ("depth_ratios = [0.9]", "depth_ratios = [1.5]", "groups[0].depth_ratios[0]"),
+        ("snr_db = [0.0, 10.0]", "snr_db = [10.0, 0.0]", "groups[0].snr_db"),
+        ("duration_s = 0.25", "duration_s = -1.0", "duration_s"),
+        ("samples_per_configuration = 2", "samples_per_configuration = 0", "samples_per_configuration"),
+    ];
+    let base = SMALL_SPEC.to_string();
+    for (from, to, field) in cases {
+        let text = base.replacen(from, to, 1);
+        assert_ne!(text, base, "case {field}: '{from}' not found in the spec text");
+        let err = DatasetSpec::from_toml("case", &text).and_then(|s| s.check().map(|()| s)).unwrap_err();
+        assert!(err.to_string().contains(field), "expected '{field}' in: {err}");
+    }
+    let unknown = DatasetSpec::from_toml("case", &format!("{base}\nwobble = 3\n")).unwrap_err();
+    assert!(unknown.to_string().contains("wobble"), "{unknown}");
+    let preset = DatasetSpec::preset("nope").unwrap_err();
+    assert!(matches!(preset, DatasetError::UnknownPreset { .. }) && preset.to_string().contains("cwru-de"));
+}
+
+#[test]
+fn a_missing_healthy_file_and_a_negative_mass_are_errors_naming_the_field() {
+    let mut spec = small_spec();
+    spec.healthy[0].file = PathBuf::from("no/such/healthy.mat");
+    let err = generate(
+        &spec,
+        &options(tempfile::tempdir().unwrap().path(), Shard::WHOLE),
+        &no_progress,
+        &AtomicBool::new(false),
+    )
+    .unwrap_err();
+    assert!(err.to_string().contains("healthy[0].file"), "{err}");
+
+    let mut spec = small_spec();
+    spec.rig.housing_mass_kg = -1.0;
+    let err = generate(
+        &spec,
+        &options(tempfile::tempdir().unwrap().path(), Shard::WHOLE),
+        &no_progress,
+        &AtomicBool::new(false),
+    )
+    .unwrap_err();
+    assert!(err.to_string().contains("housing_mass_kg"), "{err}");
+}
+
+#[test]
+fn presets_parse_and_check() {
+    for name in DatasetSpec::preset_names() {
+        let spec = DatasetSpec::preset(name).unwrap();
+        spec.check().unwrap();
+        assert!(spec.record_count() > 0);
+        // The copy written beside a set parses back to the same spec.
+        assert_eq!(DatasetSpec::from_toml(name, &spec.to_toml().unwrap()).unwrap(), spec);
+    }
+}
+
+#[test]
+fn cancelling_stops_a_run_and_leaves_no_manifest() {
+    let dir = tempfile::tempdir().unwrap();
+    let err =
+        generate(&small_spec(), &options(dir.path(), Shard::WHOLE), &no_progress, &AtomicBool::new(true)).unwrap_err();
+    assert!(matches!(err, DatasetError::Cancelled));
+    assert!(!dir.path().join("manifest.csv").exists());
+}

@@ -1,0 +1,183 @@
+//! Shared by the service tests: seeded synthetic bearing signals, a small model trained on them, and the real
+//! server started on port 0.
+#![allow(dead_code)]
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use spall::bearing::BearingGeometry;
+use spall::classifier::{Pipeline, SvmKernel, SvmParams};
+use spall::domain::{FaultLabel, SampleRate, ShaftSpeed};
+use spall::dsp::{envelope_spectrum, BandSelection};
+use spall::features::EncoderParams;
+use spall::http::{AppState, ServiceConfig};
+use spall::model_file::{self, ModelMetadata, TrainingSummary};
+use spall::training::search::{cross_validate, CandidateParams, TrainingSet, WindowSpectrum};
+
+pub const FS_HZ: f64 = 12_000.0;
+pub const RPM: f64 = 1797.0;
+
+/// One second of a synthetic housing signal: for a fault, decaying 3 kHz bursts at the fault's rate (inner race
+/// bursts modulated by the shaft turn), in white noise; healthy is noise and a weak shaft line.
+pub fn synthetic_signal(label: FaultLabel, seconds: f64, seed: u64) -> Vec<f64> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let orders = BearingGeometry::preset("6205-cwru-de").unwrap().characteristic_orders();
+    let shaft_hz = RPM / 60.0;
+    let rate_hz = match label {
+        FaultLabel::OuterRace => orders.bpfo * shaft_hz,
+        FaultLabel::InnerRace => orders.bpfi * shaft_hz,
+        FaultLabel::Ball => orders.two_bsf * shaft_hz,
+        FaultLabel::Healthy => 0.0,
+    };
+    let n = (seconds * FS_HZ) as usize;
+    let phase = rng.random_range(0.0..1.0);
+    (0..n)
+        .map(|i| {
+            let t = i as f64 / FS_HZ;
+            let noise = rng.random_range(-1.0..1.0) * 0.5;
+            let shaft = 0.05 * (std::f64::consts::TAU * shaft_hz * t).sin();
+            if rate_hz == 0.0 {
+                return noise + shaft;
+            }
+            let since = ((t * rate_hz + phase) % 1.0) / rate_hz;
+            let modulation = if label == FaultLabel::InnerRace {
+                1.0 + 0.6 * (std::f64::consts::TAU * shaft_hz * t).cos()
+            } else {
+                1.0
+            };
+            noise + shaft + 2.0 * modulation * (-since * 900.0).exp() * (std::f64::consts::TAU * 3000.0 * since).sin()
+        })
+        .collect()
+}
+
+/// The bytes of a `.spall` model for healthy / outer / inner race trained on [`synthetic_signal`]s.
+pub fn synthetic_model_bytes(seed: u64) -> Vec<u8> {
+    let classes = [FaultLabel::Healthy, FaultLabel::OuterRace, FaultLabel::InnerRace];
+    let rate = SampleRate::new(FS_HZ).unwrap();
+    let shaft = ShaftSpeed::from_rpm(RPM).unwrap();
+    let mut spectra = Vec::new();
+    let mut labels = Vec::new();
+    let mut per_label = BTreeMap::new();
+    let mut per_group = BTreeMap::new();
+    for (c, &label) in classes.iter().enumerate() {
+        for k in 0..12u64 {
+            let samples = synthetic_signal(label, 1.0, seed * 1000 + c as u64 * 100 + k);
+            spectra.push(envelope_spectrum(&samples, rate, shaft, &BandSelection::WholeBand).unwrap());
+            labels.push(label);
+            *per_label.entry(label).or_insert(0) += 1;
+            *per_group.entry(format!("synthetic-{}", k % 2)).or_insert(0) += 1;
+        }
+    }
+    let encoder_params = EncoderParams::new(0.5, 30, 0.0);
+    let svm_params = SvmParams::new(SvmKernel::Rbf { gamma: 0.05 }, 4.0).platt_seed(seed);
+    let groups: Vec<String> = (0..spectra.len()).map(|i| format!("synthetic-{}", (i % 12) % 2)).collect();
+    let set = TrainingSet::new(spectra.iter().map(WindowSpectrum::from).collect(), labels.clone(), groups).unwrap();
+    let cv = cross_validate(&set, &CandidateParams { encoder: encoder_params, svm: svm_params }, 0.0, 0.01).unwrap();
+    let encoder = encoder_params.check().unwrap();
+    let svm = svm_params.check().unwrap();
+    let pipeline = Pipeline::fit(encoder, &svm, &spectra, &labels).unwrap();
+    let training = TrainingSummary {
+        manifest_hash: format!("synthetic-{seed}"),
+        windows_per_label: per_label,
+        windows_per_group: per_group,
+        window_s: 1.0,
+        shaft_speed_rpm_range: [RPM, RPM],
+        sample_rate_hz_range: [FS_HZ, FS_HZ],
+    };
+    let bearing = BearingGeometry::preset("6205-cwru-de").unwrap();
+    let metadata = ModelMetadata::new(&pipeline, bearing, "synthetic test rig", training, cv, "2026-12-13T00:00:00Z");
+    model_file::to_bytes(&metadata, &pipeline).unwrap()
+}
+
+/// Samples as the little-endian f32 body of a binary diagnose request.
+pub fn f32_body(samples: &[f64]) -> Vec<u8> {
+    samples.iter().flat_map(|&v| (v as f32).to_le_bytes()).collect()
+}
+
+/// A running server on a loopback port, with its folders.
+pub struct TestServer {
+    pub base: String,
+    pub state: AppState,
+    pub models_dir: tempfile::TempDir,
+    pub data_dir: tempfile::TempDir,
+    handle: tokio::task::JoinHandle<()>,
+    stop: Option<tokio::sync::oneshot::Sender<()>>,
+}
+
+impl TestServer {
+    /// Start the real router on 127.0.0.1:0 with `default.spall` (when given) in a fresh models folder.
+    pub async fn start(default_model: Option<&[u8]>, admin_token: Option<&str>, extra: &[&str]) -> Self {
+        let models_dir = tempfile::tempdir().unwrap();
+        let data_dir = tempfile::tempdir().unwrap();
+        if let Some(bytes) = default_model {
+            std::fs::write(models_dir.path().join("default.spall"), bytes).unwrap();
+        }
+        Self::start_in(models_dir, data_dir, admin_token, extra).await
+    }
+
+    pub async fn start_in(
+        models_dir: tempfile::TempDir,
+        data_dir: tempfile::TempDir,
+        admin_token: Option<&str>,
+        extra: &[&str],
+    ) -> Self {
+        let config = config(models_dir.path(), data_dir.path(), admin_token, extra);
+        let state = tokio::task::spawn_blocking(move || AppState::build(config)).await.unwrap().unwrap();
+        let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
+        let base = format!("http://{}", listener.local_addr().unwrap());
+        let (stop, stopped) = tokio::sync::oneshot::channel::<()>();
+        let router = spall::http::router(state.clone());
+        let handle = tokio::spawn(async move {
+            spall::http::serve(listener, router, async {
+                let _ = stopped.await;
+            })
+            .await
+            .unwrap();
+        });
+        Self { base, state, models_dir, data_dir, handle, stop: Some(stop) }
+    }
+
+    pub fn url(&self, path: &str) -> String {
+        format!("{}{path}", self.base)
+    }
+
+    /// Graceful shutdown; returns the folders so a test can start again on them.
+    pub async fn stop(mut self) -> (tempfile::TempDir, tempfile::TempDir) {
+        if let Some(stop) = self.stop.take() {
+            let _ = stop.send(());
+        }
+        self.state.jobs.shutdown();
+        let handle = std::mem::replace(&mut self.handle, tokio::spawn(async {}));
+        handle.await.unwrap();
+        let models = std::mem::replace(&mut self.models_dir, tempfile::tempdir().unwrap());
+        let data = std::mem::replace(&mut self.data_dir, tempfile::tempdir().unwrap());
+        (models, data)
+    }
+}
+
+/// The service configuration for a test: its folders, port 0, and flags as on the command line.
+pub fn config(models_dir: &Path, data_dir: &Path, admin_token: Option<&str>, extra: &[&str]) -> ServiceConfig {
+    use clap::Parser;
+    #[derive(Parser)]
+    struct Args {
+        #[command(flatten)]
+        config: ServiceConfig,
+    }
+    let mut argv: Vec<String> = vec![
+        "spall".into(),
+        "--addr".into(),
+        "127.0.0.1:0".into(),
+        "--models-dir".into(),
+        models_dir.display().to_string(),
+        "--data-dir".into(),
+        data_dir.display().to_string(),
+    ];
+    if let Some(token) = admin_token {
+        argv.push("--admin-token".into());
+        argv.push(token.into());
+    }
+    argv.extend(extra.iter().map(|s| s.to_string()));
+    Args::parse_from(argv).config
+}
