@@ -172,7 +172,7 @@ pub fn diagnose(
                 samples.len() as f64 / fs
             ),
         });
-        vec![0..samples.len()]
+        std::iter::once(0..samples.len()).collect()
     };
 
     let mut workspace = EnvelopeWorkspace::new();

@@ -51,7 +51,7 @@ pub enum DatasetError {
     #[error("{path}: {source}")]
     Io { path: PathBuf, source: std::io::Error },
     #[error("healthy[{index}].file {path}: {source}")]
-    Healthy { index: usize, path: PathBuf, source: FormatError },
+    Healthy { index: usize, path: PathBuf, source: Box<FormatError> },
     #[error("healthy[{index}].file {path} carries no sample rate; give healthy[{index}].sample_rate_hz")]
     HealthyRate { index: usize, path: PathBuf },
     #[error(
@@ -60,17 +60,23 @@ pub enum DatasetError {
     )]
     HealthyTooShort { index: usize, path: PathBuf, group: String, available_s: f64, needed_s: f64 },
     #[error("record {record} (group '{group}', {label}): {source}")]
-    Simulation { record: u64, group: String, label: FaultLabel, source: SimulationError },
+    Simulation { record: u64, group: String, label: FaultLabel, source: Box<SimulationError> },
     #[error("writing {path}: {source}")]
-    Write { path: PathBuf, source: FormatError },
+    Write { path: PathBuf, source: Box<FormatError> },
     #[error(transparent)]
-    Manifest(#[from] ManifestError),
+    Manifest(Box<ManifestError>),
     #[error("shard '{text}' must be K/N with 0 <= K < N, e.g. 3/10")]
     BadShard { text: String },
     #[error("merging shards: {message}")]
     Merge { message: String },
     #[error("cancelled")]
     Cancelled,
+}
+
+impl From<ManifestError> for DatasetError {
+    fn from(e: ManifestError) -> Self {
+        DatasetError::Manifest(Box::new(e))
+    }
 }
 
 impl DatasetError {
@@ -324,7 +330,7 @@ fn load_healthy(spec: &DatasetSpec, base_dir: &Path, rate: SampleRate) -> Result
             let recording = read_recording(&path, &opts).map_err(|source| DatasetError::Healthy {
                 index,
                 path: path.clone(),
-                source,
+                source: Box::new(source),
             })?;
             let source_rate = match (source.sample_rate_hz, recording.sample_rate) {
                 (Some(hz), _) => SampleRate::new(hz).map_err(|e| {
@@ -341,7 +347,7 @@ fn load_healthy(spec: &DatasetSpec, base_dir: &Path, rate: SampleRate) -> Result
                     record: 0,
                     group: String::new(),
                     label: FaultLabel::Healthy,
-                    source: e,
+                    source: Box::new(e),
                 })?
             };
             let groups = spec.groups.len();
@@ -449,7 +455,7 @@ pub fn generate(
                 record: record.index,
                 group: spec.groups[record.group].name.clone(),
                 label: record.label,
-                source,
+                source: Box::new(source),
             })?;
         }
     }
@@ -546,10 +552,10 @@ fn make_record(
         record: record.index,
         group: group.name.clone(),
         label: record.label,
-        source,
+        source: Box::new(source),
     };
     // A fresh stream for the record's run-time draws, separate from the planning draws.
-    let mut rng = record_rng(spec.seed ^ 0x5eed_0f_5a11, record.index);
+    let mut rng = record_rng(spec.seed ^ 0x005e_ed0f_5a11, record.index);
     let needed = (spec.duration_s * rate.hz()).round() as usize;
     let mut columns: BTreeMap<&str, String> = BTreeMap::new();
     columns.insert("record", record.index.to_string());
@@ -611,7 +617,8 @@ fn make_record(
     };
     let relative = format!("signals/{}/{:06}-{}.{ext}", group.name, record.index, record.label);
     let path = out_dir.join(&relative);
-    write_npy(&path, &noisy, dtype).map_err(|source| DatasetError::Write { path: path.clone(), source })?;
+    write_npy(&path, &noisy, dtype)
+        .map_err(|source| DatasetError::Write { path: path.clone(), source: Box::new(source) })?;
     let mut entry = ManifestEntry::new(relative, record.label, group.name.clone());
     entry.shaft_speed = ShaftSpeed::from_rpm(rpm).ok();
     entry.sample_rate = Some(rate);
