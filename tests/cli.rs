@@ -1,0 +1,147 @@
+//! The `spall` binary as a plant engineer runs it: results on stdout, errors on stderr with a non-zero exit.
+
+use std::process::{Command, Output};
+
+fn spall(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_spall")).args(args).output().expect("the spall binary runs")
+}
+
+fn stdout(output: &Output) -> String {
+    String::from_utf8_lossy(&output.stdout).into_owned()
+}
+
+fn stderr(output: &Output) -> String {
+    String::from_utf8_lossy(&output.stderr).into_owned()
+}
+
+const CWRU_IR: &str = "../shared/data/cwru/12k_Drive_End_IR007_0_105.mat";
+
+#[test]
+fn bearing_prints_the_characteristic_frequencies() {
+    let out = spall(&["bearing", "6205-cwru-de", "--rpm", "1797"]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert!((report["orders"]["bpfi"].as_f64().unwrap() - 5.4152).abs() < 1e-3);
+    assert!((report["frequencies_hz"]["bpfo"].as_f64().unwrap() - 3.5848 * 29.95).abs() < 0.05);
+    let custom = spall(&["bearing", "9,7.94,39.04", "--rpm", "1797"]);
+    assert!(custom.status.success(), "{}", stderr(&custom));
+    let bad = spall(&["bearing", "9,7.94", "--rpm", "1797"]);
+    assert!(!bad.status.success());
+    assert!(stderr(&bad).contains("Z,ball_mm,pitch_mm"), "{}", stderr(&bad));
+}
+
+#[test]
+fn envelope_writes_csv_and_features_print_json() {
+    let dir = tempfile::tempdir().unwrap();
+    let csv = dir.path().join("env.csv");
+    let out = spall(&["envelope", CWRU_IR, "--sample-rate-hz", "12000", "--out", csv.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let mut lines = text.lines();
+    assert_eq!(lines.next(), Some("frequency_hz,order,amplitude,normalised_amplitude"));
+    assert_eq!(lines.count(), 60_633);
+
+    let auto = spall(&["envelope", CWRU_IR, "--sample-rate-hz", "12000", "--band", "auto"]);
+    assert!(auto.status.success(), "{}", stderr(&auto));
+    assert!(stderr(&auto).contains("demodulation band: centre"), "{}", stderr(&auto));
+
+    let features = spall(&[
+        "features",
+        CWRU_IR,
+        "--sample-rate-hz",
+        "12000",
+        "--span",
+        "0.44",
+        "--n-features",
+        "100",
+        "--overlap",
+        "0",
+    ]);
+    assert!(features.status.success(), "{}", stderr(&features));
+    let value: serde_json::Value = serde_json::from_slice(&features.stdout).unwrap();
+    assert_eq!(value["features"].as_array().unwrap().len(), 100);
+    assert_eq!(value["centre_orders"].as_array().unwrap().len(), 100);
+}
+
+#[test]
+fn input_errors_name_what_is_missing() {
+    let no_rate = spall(&["envelope", CWRU_IR]);
+    assert!(!no_rate.status.success());
+    assert!(stderr(&no_rate).contains("--sample-rate-hz"), "{}", stderr(&no_rate));
+    let missing = spall(&["envelope", "no/such/file.mat", "--sample-rate-hz", "12000"]);
+    assert!(!missing.status.success());
+    assert!(stderr(&missing).contains("no/such/file.mat"), "{}", stderr(&missing));
+    let channel = spall(&["envelope", CWRU_IR, "--sample-rate-hz", "12000", "--channel", "X999_DE_time"]);
+    assert!(!channel.status.success());
+    assert!(stderr(&channel).contains("X105_DE_time"), "the error lists the real channels: {}", stderr(&channel));
+    let past_nyquist = spall(&[
+        "features",
+        CWRU_IR,
+        "--sample-rate-hz",
+        "12000",
+        "--span",
+        "1.0",
+        "--n-features",
+        "500",
+        "--overlap",
+        "0",
+    ]);
+    assert!(!past_nyquist.status.success());
+    assert!(stderr(&past_nyquist).contains("only reaches order"), "{}", stderr(&past_nyquist));
+    let band = spall(&["envelope", CWRU_IR, "--sample-rate-hz", "12000", "--band", "7000:9000"]);
+    assert!(!band.status.success(), "a band above Nyquist is refused");
+}
+
+#[test]
+fn simulate_writes_a_record_and_reports_the_effective_parameters() {
+    let dir = tempfile::tempdir().unwrap();
+    let out_file = dir.path().join("outer.npy");
+    let out = spall(&[
+        "simulate",
+        "--fault",
+        "outer",
+        "--condition",
+        "0",
+        "--span-deg",
+        "1.8",
+        "--depth-m",
+        "0.001",
+        "--duration-s",
+        "0.2",
+        "--out",
+        out_file.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let report: serde_json::Value = serde_json::from_str(&stdout(&out)).unwrap();
+    let spall_report = &report["effective"]["spalls"][0];
+    // 1 mm is far beyond the geometric maximum: the depth is capped to it and says so.
+    let depth = spall_report["depth_m"].as_f64().unwrap();
+    let max = spall_report["max_depth_m"].as_f64().unwrap();
+    assert!(depth == max && depth < 1e-3, "{spall_report}");
+    assert!((report["effective"]["characteristic_hz"]["bpfo"].as_f64().unwrap() - 76.4).abs() < 0.1);
+    let recording = spall::formats::read_recording(&out_file, &Default::default()).unwrap();
+    assert_eq!(recording.samples.len(), 12_800);
+
+    let bad = spall(&["simulate", "--fault", "outer", "--condition", "7", "--out", out_file.to_str().unwrap()]);
+    assert!(!bad.status.success());
+    assert!(stderr(&bad).contains("--condition 7"), "{}", stderr(&bad));
+    let bad_span = spall(&["simulate", "--fault", "inner", "--span-deg", "400", "--out", out_file.to_str().unwrap()]);
+    assert!(!bad_span.status.success());
+    assert!(stderr(&bad_span).contains("span"), "{}", stderr(&bad_span));
+}
+
+#[test]
+fn dataset_errors_name_the_preset_or_field() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = spall(&["dataset", "--preset", "nope", "--out", dir.path().to_str().unwrap()]);
+    assert!(!out.status.success());
+    assert!(stderr(&out).contains("thesis-table6"), "{}", stderr(&out));
+    let spec = dir.path().join("bad.toml");
+    std::fs::write(&spec, "name = \"x\"\nseed = 1\nbogus = 2\n").unwrap();
+    let out = spall(&["dataset", "--spec", spec.to_str().unwrap(), "--out", dir.path().join("o").to_str().unwrap()]);
+    assert!(!out.status.success());
+    assert!(stderr(&out).contains("bogus"), "{}", stderr(&out));
+    let bad_shard = spall(&["dataset", "--preset", "cwru-de", "--shard", "3/3", "--out", dir.path().to_str().unwrap()]);
+    assert!(!bad_shard.status.success());
+    assert!(stderr(&bad_shard).contains("3/3"), "{}", stderr(&bad_shard));
+}
