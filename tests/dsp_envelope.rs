@@ -37,7 +37,7 @@ fn to_complex(x: &[f64]) -> Vec<Complex64> {
 
 /// Eq. 53 weights: 1 at bin 0 and (even n) n/2, 2 below the middle, 0 above.
 fn eq53_weight(k: usize, n: usize) -> f64 {
-    if k == 0 || (n % 2 == 0 && k == n / 2) {
+    if k == 0 || (n.is_multiple_of(2) && k == n / 2) {
         1.0
     } else if k < n.div_ceil(2) {
         2.0

@@ -20,7 +20,7 @@ fn test_only_envelope_spectrum(x: &[f64]) -> Vec<f64> {
     let mut buf: Vec<Complex64> = x.iter().map(|&v| Complex64::new(v - mean, 0.0)).collect();
     planner.plan_fft_forward(n).process(&mut buf);
     for (k, v) in buf.iter_mut().enumerate() {
-        let weight = if k == 0 || (n % 2 == 0 && k == n / 2) {
+        let weight = if k == 0 || (n.is_multiple_of(2) && k == n / 2) {
             1.0
         } else if k < n.div_ceil(2) {
             2.0

@@ -310,7 +310,7 @@ impl EnvelopeWorkspace {
             *bin = Complex64::new(bin.im, -bin.re);
         }
         self.spectrum[0] = Complex64::new(0.0, 0.0);
-        if n % 2 == 0 {
+        if n.is_multiple_of(2) {
             self.spectrum[n / 2] = Complex64::new(0.0, 0.0);
         }
         inverse.process_with_scratch(&mut self.spectrum, &mut self.real, &mut self.scratch).map_err(fft_error)?;
@@ -322,7 +322,7 @@ impl EnvelopeWorkspace {
 /// rounding at most; the inverse real FFT insists on exact zeros there.
 fn clear_edge_imaginary(spectrum: &mut [Complex64], n: usize) {
     spectrum[0].im = 0.0;
-    if n % 2 == 0 {
+    if n.is_multiple_of(2) {
         spectrum[n / 2].im = 0.0;
     }
 }
@@ -515,7 +515,7 @@ mod tests {
             .iter()
             .enumerate()
             .map(|(k, &v)| {
-                let w = if k == 0 || (n % 2 == 0 && k == n / 2) {
+                let w = if k == 0 || (n.is_multiple_of(2) && k == n / 2) {
                     1.0
                 } else if k < n.div_ceil(2) {
                     2.0

@@ -561,7 +561,7 @@ fn expect_matrix(ctx: &Ctx<'_>, element: &Element<'_>) -> Result<(), FormatError
 fn numeric_data(ctx: &Ctx<'_>, element: &Element<'_>, numel: usize) -> Result<Vec<u8>, FormatError> {
     let size = storage_size(element.mi_type)
         .ok_or_else(|| ctx.corrupt(element.offset, format!("numeric data of non-numeric type {}", element.mi_type)))?;
-    if element.data.len() % size != 0 || element.data.len() / size != numel {
+    if !element.data.len().is_multiple_of(size) || element.data.len() / size != numel {
         return Err(ctx.corrupt(
             element.offset,
             format!("array of {numel} values holds {} bytes of {size}-byte values", element.data.len()),

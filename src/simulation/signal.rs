@@ -39,7 +39,7 @@ mod fft {
         let plan = planner.plan_fft_inverse(n);
         // A real signal's DC and (even n) Nyquist bins are real; drop rounding residue there.
         spectrum[0].im = 0.0;
-        if n % 2 == 0 {
+        if n.is_multiple_of(2) {
             spectrum[n / 2].im = 0.0;
         }
         let mut out = plan.make_output_vec();
@@ -84,11 +84,11 @@ fn resize_spectrum(x: &[Complex64], m: usize, n: usize) -> Vec<Complex64> {
     for k in 0..=last {
         y[k] = x[k] * scale;
     }
-    if n > m && m % 2 == 0 && m > 0 {
+    if n > m && m.is_multiple_of(2) && m > 0 {
         // The input's Nyquist bin stood for +f and -f at once; in the longer record they are two bins.
         y[m / 2] *= 0.5;
     }
-    if n < m && n % 2 == 0 {
+    if n < m && n.is_multiple_of(2) {
         // The output's Nyquist bin cannot carry a phase; leave it empty rather than fold content onto it.
         y[n / 2] = Complex64::new(0.0, 0.0);
     }
@@ -176,7 +176,7 @@ pub fn mix_with_healthy(
 fn spectrum_rms(spectrum: &[Complex64], n: usize) -> f64 {
     let mut power = 0.0;
     for (k, v) in spectrum.iter().enumerate().skip(1) {
-        let both_sides = !(n % 2 == 0 && k == n / 2);
+        let both_sides = !(n.is_multiple_of(2) && k == n / 2);
         power += v.norm_sqr() * if both_sides { 2.0 } else { 1.0 };
     }
     (power / (n as f64 * n as f64)).sqrt()
@@ -210,7 +210,7 @@ mod tests {
                 let t = i as f64 / n as f64;
                 let mut acc = coef[0].re;
                 for (k, &c) in coef.iter().enumerate().take(m / 2 + 1).skip(1) {
-                    let weight = if m % 2 == 0 && k == m / 2 { 1.0 } else { 2.0 };
+                    let weight = if m.is_multiple_of(2) && k == m / 2 { 1.0 } else { 2.0 };
                     acc += weight * (c * Complex64::from_polar(1.0, TAU * k as f64 * t)).re;
                 }
                 acc
