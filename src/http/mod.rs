@@ -168,6 +168,8 @@ pub fn router(state: AppState) -> Router {
         .route("/metrics", get(metrics_text))
         .route("/openapi.yaml", get(openapi))
         .fallback(not_found)
+        // After every route: axum's own 405 has an empty body, and every failure here is one JSON error.
+        .method_not_allowed_fallback(method_not_allowed)
         .layer(middleware::from_fn_with_state(state.clone(), track_metrics))
         .layer(axum::extract::DefaultBodyLimit::max(body_limit))
         .layer(TraceLayer::new_for_http().make_span_with(|request: &Request| {
@@ -217,6 +219,14 @@ async fn openapi() -> impl IntoResponse {
 
 async fn not_found(request: Request) -> ApiError {
     ApiError::not_found(format!("no route {} {}", request.method(), request.uri().path()))
+}
+
+async fn method_not_allowed(request: Request) -> ApiError {
+    ApiError::new(
+        StatusCode::METHOD_NOT_ALLOWED,
+        "method_not_allowed",
+        format!("{} is not allowed on {} (the Allow header lists what is)", request.method(), request.uri().path()),
+    )
 }
 
 /// Map a status to its JSON error for layers that fail before a handler runs.
