@@ -334,11 +334,12 @@ paths:
       summary: This document.
       responses:
         '200':
-          description: OpenAPI 3.1 YAML.
+          description: OpenAPI 3.1 YAML (this document; a YAML mapping once parsed).
           content:
             application/yaml:
               schema:
-                type: string
+                type: object
+                required: [openapi, info, paths]
 components:
   securitySchemes:
     adminToken:
@@ -481,6 +482,7 @@ components:
               type: string
     DiagnoseRequest:
       type: object
+      additionalProperties: false
       required: [sample_rate_hz, acceleration]
       properties:
         sample_rate_hz:
@@ -622,6 +624,8 @@ components:
           items: { $ref: '#/components/schemas/ModelSummary' }
     TrainingSetRequest:
       type: object
+      additionalProperties: false
+      description: Give `preset` or `spec`.
       properties:
         preset:
           type: string
