@@ -1,0 +1,98 @@
+#!/usr/bin/env bash
+# Property-based API test: starts `spall serve` on a loopback port with the default model and an admin token, then
+# runs schemathesis against openapi.yaml and the running server. Fails on any 5xx, undocumented status code, wrong
+# content type or response that does not fit its schema. Bounded: examples per operation and a time budget.
+#
+# Settings (environment): SPALL_BIN (a built binary; default: cargo build --release), SPALL_SCHEMATHESIS_MODEL (the
+# default model; default models/default.spall), SCHEMATHESIS_VENV (default target/schemathesis-venv),
+# SCHEMATHESIS_MAX_EXAMPLES (default 30), SCHEMATHESIS_MAX_TIME_S (default 120).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+model="${SPALL_SCHEMATHESIS_MODEL:-models/default.spall}"
+if [ ! -f "$model" ]; then
+  echo "schemathesis.sh: no default model at $model (set SPALL_SCHEMATHESIS_MODEL to a .spall file)" >&2
+  exit 1
+fi
+
+if [ -n "${SPALL_BIN:-}" ]; then
+  bin="$SPALL_BIN"
+else
+  echo "== cargo build --release (spall)"
+  cargo build --release --locked --bin spall
+  bin="target/release/spall"
+fi
+
+venv="${SCHEMATHESIS_VENV:-target/schemathesis-venv}"
+if ! "$venv/bin/schemathesis" --version 2>/dev/null | grep -q '4\.32\.5'; then
+  echo "== installing schemathesis 4.32.5 into $venv"
+  python3 -m venv "$venv"
+  "$venv/bin/pip" install --quiet --disable-pip-version-check 'schemathesis==4.32.5'
+fi
+
+work="$(mktemp -d)"
+server_pid=""
+cleanup() {
+  if [ -n "$server_pid" ] && kill -0 "$server_pid" 2>/dev/null; then
+    kill -TERM "$server_pid" 2>/dev/null || true
+    wait "$server_pid" 2>/dev/null || true
+  fi
+  rm -rf "$work"
+}
+trap cleanup EXIT
+
+mkdir -p "$work/models" "$work/data"
+cp "$model" "$work/models/default.spall"
+token="schemathesis-$(od -An -N8 -tx8 /dev/urandom | tr -d ' \n')"
+port="$(python3 -c 'import socket; s = socket.socket(); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1])')"
+base="http://127.0.0.1:$port"
+
+echo "== spall serve on $base"
+# Small limits keep generated bodies cheap; one job at a time and a short queue bound the background work that
+# generated training-set requests start.
+SPALL_ADMIN_TOKEN="$token" "$bin" serve \
+  --addr "127.0.0.1:$port" \
+  --models-dir "$work/models" \
+  --data-dir "$work/data" \
+  --max-running-jobs 1 \
+  --max-queued-jobs 4 \
+  >"$work/server.log" 2>&1 &
+server_pid=$!
+
+for _ in $(seq 1 100); do
+  if ! kill -0 "$server_pid" 2>/dev/null; then
+    echo "schemathesis.sh: the server exited before it was ready:" >&2
+    cat "$work/server.log" >&2
+    exit 1
+  fi
+  if python3 -c "import urllib.request, sys; urllib.request.urlopen('$base/readyz', timeout=1)" 2>/dev/null; then
+    break
+  fi
+  sleep 0.2
+done
+python3 -c "import urllib.request; urllib.request.urlopen('$base/readyz', timeout=2)" || {
+  echo "schemathesis.sh: $base/readyz never answered 200" >&2
+  cat "$work/server.log" >&2
+  exit 1
+}
+
+echo "== schemathesis"
+status=0
+"$venv/bin/schemathesis" run openapi.yaml \
+  --url "$base" \
+  --checks not_a_server_error,status_code_conformance,content_type_conformance,response_schema_conformance \
+  --header "Authorization: Bearer $token" \
+  --max-examples "${SCHEMATHESIS_MAX_EXAMPLES:-30}" \
+  --max-time "${SCHEMATHESIS_MAX_TIME_S:-120}" \
+  --request-timeout 20 \
+  --workers 2 \
+  --seed 1 \
+  --no-color \
+  --output-truncate true \
+  --continue-on-failure || status=$?
+
+if [ "$status" -ne 0 ]; then
+  echo "schemathesis.sh: failures (exit $status); last server log lines:" >&2
+  tail -n 40 "$work/server.log" >&2
+fi
+exit "$status"
