@@ -8,6 +8,7 @@
 # SCHEMATHESIS_MAX_EXAMPLES (default 30), SCHEMATHESIS_MAX_TIME_S (default 120).
 set -euo pipefail
 cd "$(dirname "$0")/.."
+root="$(pwd)"
 
 model="${SPALL_SCHEMATHESIS_MODEL:-models/default.spall}"
 if [ ! -f "$model" ]; then
@@ -23,7 +24,7 @@ else
   bin="target/release/spall"
 fi
 
-venv="${SCHEMATHESIS_VENV:-target/schemathesis-venv}"
+venv="${SCHEMATHESIS_VENV:-$root/target/schemathesis-venv}"
 if ! "$venv/bin/schemathesis" --version 2>/dev/null | grep -q '4\.32\.5'; then
   echo "== installing schemathesis 4.32.5 into $venv"
   python3 -m venv "$venv"
@@ -78,7 +79,8 @@ python3 -c "import urllib.request; urllib.request.urlopen('$base/readyz', timeou
 
 echo "== schemathesis"
 status=0
-"$venv/bin/schemathesis" run openapi.yaml \
+# From the scratch folder, so schemathesis's own cache folder never lands in the checkout.
+(cd "$work" && "$venv/bin/schemathesis" run "$root/openapi.yaml" \
   --url "$base" \
   --checks not_a_server_error,status_code_conformance,content_type_conformance,response_schema_conformance \
   --header "Authorization: Bearer $token" \
@@ -89,7 +91,7 @@ status=0
   --seed 1 \
   --no-color \
   --output-truncate true \
-  --continue-on-failure || status=$?
+  --continue-on-failure) || status=$?
 
 if [ "$status" -ne 0 ]; then
   echo "schemathesis.sh: failures (exit $status); last server log lines:" >&2
