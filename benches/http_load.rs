@@ -171,7 +171,7 @@ fn start_server(model: &[u8]) -> (String, tempfile::TempDir, tempfile::TempDir) 
 }
 
 fn run(base: &str, scenario: &Scenario, connections: usize) -> Outcome {
-    let body = bytes::Bytes::from(
+    let body = axum::body::Bytes::from(
         signal(scenario.sample_rate_hz, scenario.duration_s, 7)
             .iter()
             .flat_map(|v| v.to_le_bytes())
