@@ -5,6 +5,8 @@
 //!   calibration (5-fold CV per class pair);
 //! - `svm/fit_libsvm_only`: libsvm-rs' `svm_train` alone, the figure comparable with other crates' plain fits;
 //! - `svm/predict_one`: one diagnosis from an encoded feature row (scaling + SVM + pairwise coupling);
+//! - `default_model/predict_one_window`: one diagnosis from an encoded feature row with the shipped
+//!   `models/default.spall` (its encoder's width, its support vectors);
 //! - `search/cross_validate_480_windows`: one call of the search objective, 480 windows of 1 s at 12 kHz
 //!   (6001 bins) in 8 groups, 3 classes, poly-5, N = 60: encoding plus 8 leave-one-group-out folds on rayon.
 //!
@@ -89,7 +91,7 @@ fn search_call(c: &mut Criterion) {
     }
     let set = TrainingSet::new(windows, labels, groups).expect("consistent set");
     let point = CandidateParams {
-        encoder: EncoderParams::new(0.4, 60, 0.0),
+        encoder: EncoderParams::new(0.4, 60, 0.0).into(),
         svm: SvmParams::new(SvmKernel::Polynomial { gamma: 0.05, coef0: 1.0, degree: 5 }, 4.0),
     };
     let mut group = c.benchmark_group("search");
@@ -100,5 +102,17 @@ fn search_call(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, bench, search_call);
+fn default_model(c: &mut Criterion) {
+    let model = spall::model_file::load(std::path::Path::new("models/default.spall")).expect("models/default.spall");
+    let n = model.pipeline.encoder().n_features();
+    // A seeded row in the line features' range (ln ratios 0-3); the kernel's cost does not depend on the values.
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+    let row: Vec<f64> = (0..n).map(|_| rng.random_range(0.0..3.0)).collect();
+    let mut group = c.benchmark_group("default_model");
+    group.sample_size(100);
+    group.bench_function("predict_one_window", |b| b.iter(|| model.pipeline.predict_features(&row).expect("predict")));
+    group.finish();
+}
+
+criterion_group!(benches, bench, search_call, default_model);
 criterion_main!(benches);

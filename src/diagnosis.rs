@@ -2,7 +2,8 @@
 //! a plant engineer needs to judge it. Pure and synchronous; the CLI and the HTTP service both call [`diagnose`].
 //!
 //! The record is cut into non-overlapping windows of the model's training window (or `window_s`); each window's
-//! envelope spectrum goes through the model; the record's scores are the mean of the windows' probabilities and its
+//! envelope spectrum, demodulated in the band the model was trained with (its metadata's `demodulation`), goes
+//! through the model; the record's scores are the mean of the windows' probabilities and its
 //! label the most probable class. A record shorter than one window is diagnosed whole, with a warning, as long as
 //! its spectrum still reaches the orders the model reads; otherwise it is an error.
 
@@ -13,8 +14,8 @@ use serde::Serialize;
 use crate::bearing::CharacteristicOrders;
 use crate::classifier::ClassifierError;
 use crate::domain::{FaultLabel, SampleRate, ShaftSpeed};
-use crate::dsp::{BandSelection, DspError, EnvelopeWorkspace};
-use crate::features::FeatureError;
+use crate::dsp::{DspError, EnvelopeWorkspace};
+use crate::features::{Encoder, FeatureError};
 use crate::model_file::ModelFile;
 
 /// Errors that make a record impossible to diagnose; each names the input at fault.
@@ -136,7 +137,11 @@ pub fn diagnose(
 
     // A band must span a few bins, or the features of a short record are not comparable to the training ones.
     let record_order_step = fs / samples.len().max(1) as f64 / shaft.hz();
-    let span = encoder.params().span_orders;
+    let span = match encoder {
+        Encoder::Bands(bands) => bands.params().span_orders,
+        // A line is read within a few % of its order; its narrowest window is the first harmonic's.
+        Encoder::Lines(lines) => 2.0 * lines.params().tolerance * lines.params().orders.bpfo,
+    };
     if samples.len() < window_len_for(window_s, fs) && span / record_order_step < MIN_BINS_PER_BAND {
         let needed_s = MIN_BINS_PER_BAND / (span * shaft.hz());
         return Err(DiagnosisError::TooShort {
@@ -186,7 +191,7 @@ pub fn diagnose(
     for (index, range) in ranges.iter().enumerate() {
         let window = &samples[range.clone()];
         let spectrum = workspace
-            .envelope_spectrum(window, sample_rate, shaft, &BandSelection::WholeBand)
+            .envelope_spectrum(window, sample_rate, shaft, &model.metadata.demodulation)
             .map_err(|source| DiagnosisError::Signal { source })?;
         let encoded = encoder.encode(&spectrum).map_err(|e| match e {
             FeatureError::PastNyquist { needed_order, max_order } => DiagnosisError::TooShort {
@@ -272,12 +277,7 @@ fn window_len_for(window_s: f64, fs: f64) -> usize {
 }
 
 /// The highest order the encoder reads on a window of `window_s` at `fs`.
-fn encoder_reach(
-    encoder: &crate::features::BandEncoder,
-    window_s: f64,
-    fs: f64,
-    shaft: ShaftSpeed,
-) -> Result<f64, DiagnosisError> {
+fn encoder_reach(encoder: &Encoder, window_s: f64, fs: f64, shaft: ShaftSpeed) -> Result<f64, DiagnosisError> {
     let window_len = (window_s * fs).round().max(2.0);
     let order_step = fs / window_len / shaft.hz();
     encoder.highest_order(order_step).map_err(|source| DiagnosisError::Features { source })

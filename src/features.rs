@@ -12,6 +12,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::bearing::CharacteristicOrders;
 use crate::dsp::EnvelopeSpectrum;
 
 /// Errors from setting up or applying the encoder.
@@ -208,6 +209,307 @@ impl BandEncoder {
     }
 }
 
+/// Settings of the line encoder: the spectrum read at the bearing's own characteristic lines.
+///
+/// Features, in this order (k = `harmonics`): BPFO x 1..k; for each h in 1..k, BPFI x h and its shaft sidebands
+/// BPFI x h - 1 and BPFI x h + 1; 2 x BSF x 1..k; FTF, 1x and 2x. Each feature is
+/// `ln((peak + eps) / (background + eps))`: `peak` the largest normalised amplitude within
+/// `tolerance x (the fault line's order)` of the expected order (slip moves a fault line by a few % of itself, and
+/// a sideband with its carrier), at least the nearest bin; `background` the median of the `background_orders` on
+/// each side of that window. A ratio to the local background means the same on any geometry, window length and
+/// fault size, where a band maximum depends on the spectrum's own normalisation; the logarithm keeps a 100x line
+/// from dwarfing the 3x lines a small fault makes.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LineParams {
+    /// The bearing's characteristic orders.
+    pub orders: CharacteristicOrders,
+    /// Harmonics 1..=harmonics of BPFO, BPFI (with sidebands) and 2 x BSF.
+    pub harmonics: usize,
+    /// Half-width of the window around each line, as a fraction of the fault line's order.
+    pub tolerance: f64,
+    /// Width in orders of the background neighbourhood on each side of a line's window.
+    pub background_orders: f64,
+}
+
+/// Added to peak and background so that an all-zero neighbourhood gives a finite feature.
+const LINE_EPS: f64 = 1e-6;
+
+impl LineParams {
+    pub const MAX_HARMONICS: usize = 20;
+
+    pub fn new(orders: CharacteristicOrders, harmonics: usize, tolerance: f64, background_orders: f64) -> Self {
+        Self { orders, harmonics, tolerance, background_orders }
+    }
+
+    pub fn check(self) -> Result<LineEncoder, FeatureError> {
+        let o = self.orders;
+        for (field, value) in
+            [("orders.ftf", o.ftf), ("orders.bpfo", o.bpfo), ("orders.bpfi", o.bpfi), ("orders.two_bsf", o.two_bsf)]
+        {
+            if !(value.is_finite() && value > 0.0 && value <= 1000.0) {
+                return Err(FeatureError::InvalidParam { field, expected: "a finite order in (0, 1000]", value });
+            }
+        }
+        if !(1..=Self::MAX_HARMONICS).contains(&self.harmonics) {
+            return Err(FeatureError::InvalidParam {
+                field: "harmonics",
+                expected: "between 1 and 20",
+                value: self.harmonics as f64,
+            });
+        }
+        if !(self.tolerance.is_finite() && self.tolerance > 0.0 && self.tolerance <= 0.2) {
+            return Err(FeatureError::InvalidParam {
+                field: "tolerance",
+                expected: "a fraction in (0, 0.2]",
+                value: self.tolerance,
+            });
+        }
+        if !(self.background_orders.is_finite() && self.background_orders > 0.0 && self.background_orders <= 10.0) {
+            return Err(FeatureError::InvalidParam {
+                field: "background_orders",
+                expected: "a width in (0, 10] orders",
+                value: self.background_orders,
+            });
+        }
+        Ok(LineEncoder { params: self })
+    }
+}
+
+/// Checked line-encoder settings.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(try_from = "LineParams", into = "LineParams")]
+pub struct LineEncoder {
+    params: LineParams,
+}
+
+impl TryFrom<LineParams> for LineEncoder {
+    type Error = FeatureError;
+    fn try_from(p: LineParams) -> Result<Self, Self::Error> {
+        p.check()
+    }
+}
+
+impl From<LineEncoder> for LineParams {
+    fn from(e: LineEncoder) -> Self {
+        e.params
+    }
+}
+
+/// One line read by the line encoder: expected order and half-width of its window, both in orders.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Line {
+    order: f64,
+    half_width: f64,
+}
+
+/// Bins of one line on a given grid: the peak window `[lo, hi]` and the background bins beside it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct LineBins {
+    lo: usize,
+    hi: usize,
+    background: usize,
+}
+
+impl LineEncoder {
+    pub fn params(&self) -> LineParams {
+        self.params
+    }
+
+    pub fn n_features(&self) -> usize {
+        5 * self.params.harmonics + 3
+    }
+
+    fn lines(&self) -> Vec<Line> {
+        let p = &self.params;
+        let tol = p.tolerance;
+        let mut lines = Vec::with_capacity(self.n_features());
+        let line = |order: f64, carrier: f64| Line { order, half_width: tol * carrier };
+        for h in 1..=p.harmonics {
+            let c = h as f64 * p.orders.bpfo;
+            lines.push(line(c, c));
+        }
+        for h in 1..=p.harmonics {
+            let c = h as f64 * p.orders.bpfi;
+            lines.push(line(c, c));
+            lines.push(line(c - 1.0, c));
+            lines.push(line(c + 1.0, c));
+        }
+        for h in 1..=p.harmonics {
+            let c = h as f64 * p.orders.two_bsf;
+            lines.push(line(c, c));
+        }
+        for c in [p.orders.ftf, 1.0, 2.0] {
+            lines.push(line(c, c));
+        }
+        lines
+    }
+
+    /// The bins of one line; bin 0 (the envelope's mean) is never read.
+    fn bins(&self, line: &Line, order_step: f64) -> LineBins {
+        let nearest = (line.order / order_step).round().max(1.0);
+        let lo = ((line.order - line.half_width) / order_step).floor().max(1.0).min(nearest);
+        let hi = ((line.order + line.half_width) / order_step).ceil().max(nearest);
+        let background = (self.params.background_orders / order_step).round().max(1.0);
+        LineBins { lo: lo as usize, hi: hi as usize, background: background as usize }
+    }
+
+    fn check_step(order_step: f64) -> Result<(), FeatureError> {
+        // Below 1e-9 orders per bin the bin indices of a line overflow; no real record is that long.
+        if !(order_step.is_finite() && order_step > 1e-9) {
+            return Err(FeatureError::BadOrderStep { order_step });
+        }
+        Ok(())
+    }
+
+    /// The highest order this encoder reads on a spectrum with this bin spacing.
+    pub fn highest_order(&self, order_step: f64) -> Result<f64, FeatureError> {
+        Self::check_step(order_step)?;
+        let last = self.lines().iter().map(|l| self.bins(l, order_step)).map(|b| b.hi + b.background).max();
+        Ok(last.unwrap_or(0) as f64 * order_step)
+    }
+
+    /// Encode a normalised spectrum given as amplitudes with their bin spacing in orders.
+    pub fn encode_normalised(&self, normalised: &[f64], order_step: f64) -> Result<EncodedFeatures, FeatureError> {
+        Self::check_step(order_step)?;
+        let lines = self.lines();
+        let mut centre_orders = Vec::with_capacity(lines.len());
+        let mut features = Vec::with_capacity(lines.len());
+        let mut background = Vec::new();
+        for line in &lines {
+            let b = self.bins(line, order_step);
+            let end = b.hi + b.background;
+            if end >= normalised.len() {
+                return Err(FeatureError::PastNyquist {
+                    needed_order: end as f64 * order_step,
+                    max_order: normalised.len().saturating_sub(1) as f64 * order_step,
+                });
+            }
+            let peak = normalised[b.lo..=b.hi].iter().copied().fold(f64::NEG_INFINITY, f64::max);
+            background.clear();
+            background.extend_from_slice(&normalised[b.lo.saturating_sub(b.background).max(1)..b.lo]);
+            background.extend_from_slice(&normalised[b.hi + 1..=end]);
+            features.push(((peak + LINE_EPS) / (median(&mut background) + LINE_EPS)).ln());
+            centre_orders.push(line.order);
+        }
+        Ok(EncodedFeatures { centre_orders, features })
+    }
+}
+
+/// Median of a non-empty slice (mean of the two middle values for an even count); reorders the slice.
+fn median(values: &mut [f64]) -> f64 {
+    values.sort_unstable_by(f64::total_cmp);
+    let n = values.len();
+    if !n.is_multiple_of(2) {
+        values[n / 2]
+    } else {
+        (values[n / 2 - 1] + values[n / 2]) / 2.0
+    }
+}
+
+/// Which encoder a model uses: the thesis' bands or the bearing's lines.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EncoderKind {
+    #[default]
+    Bands,
+    Lines,
+}
+
+/// Unchecked settings of either encoder. In JSON the fields alone say which (bands: `span_orders`, `n_features`,
+/// `overlap`; lines: `orders`, `harmonics`, ...), so metadata written before the line encoder existed still reads.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum EncoderSpec {
+    Bands(EncoderParams),
+    Lines(LineParams),
+}
+
+impl From<EncoderParams> for EncoderSpec {
+    fn from(p: EncoderParams) -> Self {
+        EncoderSpec::Bands(p)
+    }
+}
+
+impl From<LineParams> for EncoderSpec {
+    fn from(p: LineParams) -> Self {
+        EncoderSpec::Lines(p)
+    }
+}
+
+impl EncoderSpec {
+    pub fn check(self) -> Result<Encoder, FeatureError> {
+        Ok(match self {
+            EncoderSpec::Bands(p) => Encoder::Bands(p.check()?),
+            EncoderSpec::Lines(p) => Encoder::Lines(p.check()?),
+        })
+    }
+
+    pub fn kind(&self) -> EncoderKind {
+        match self {
+            EncoderSpec::Bands(_) => EncoderKind::Bands,
+            EncoderSpec::Lines(_) => EncoderKind::Lines,
+        }
+    }
+}
+
+/// A checked encoder of either kind.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub enum Encoder {
+    Bands(BandEncoder),
+    Lines(LineEncoder),
+}
+
+impl From<BandEncoder> for Encoder {
+    fn from(e: BandEncoder) -> Self {
+        Encoder::Bands(e)
+    }
+}
+
+impl From<LineEncoder> for Encoder {
+    fn from(e: LineEncoder) -> Self {
+        Encoder::Lines(e)
+    }
+}
+
+impl Encoder {
+    pub fn params(&self) -> EncoderSpec {
+        match self {
+            Encoder::Bands(e) => EncoderSpec::Bands(e.params()),
+            Encoder::Lines(e) => EncoderSpec::Lines(e.params()),
+        }
+    }
+
+    pub fn kind(&self) -> EncoderKind {
+        self.params().kind()
+    }
+
+    pub fn n_features(&self) -> usize {
+        match self {
+            Encoder::Bands(e) => e.n_features(),
+            Encoder::Lines(e) => e.n_features(),
+        }
+    }
+
+    pub fn highest_order(&self, order_step: f64) -> Result<f64, FeatureError> {
+        match self {
+            Encoder::Bands(e) => e.highest_order(order_step),
+            Encoder::Lines(e) => e.highest_order(order_step),
+        }
+    }
+
+    pub fn encode_normalised(&self, normalised: &[f64], order_step: f64) -> Result<EncodedFeatures, FeatureError> {
+        match self {
+            Encoder::Bands(e) => e.encode_normalised(normalised, order_step),
+            Encoder::Lines(e) => e.encode_normalised(normalised, order_step),
+        }
+    }
+
+    pub fn encode(&self, spectrum: &EnvelopeSpectrum) -> Result<EncodedFeatures, FeatureError> {
+        self.encode_normalised(&spectrum.normalised, spectrum.order_step())
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -330,5 +632,162 @@ mod tests {
         let json = serde_json::to_string(&enc).unwrap();
         assert_eq!(serde_json::from_str::<BandEncoder>(&json).unwrap(), enc);
         assert!(serde_json::from_str::<BandEncoder>(r#"{"span_orders":0.4,"n_features":5,"overlap":0.7}"#).is_err());
+    }
+
+    fn cwru_orders() -> CharacteristicOrders {
+        crate::bearing::BearingGeometry::preset("6205-cwru-de").unwrap().characteristic_orders()
+    }
+
+    fn lines(harmonics: usize, tolerance: f64, background_orders: f64) -> LineEncoder {
+        LineParams::new(cwru_orders(), harmonics, tolerance, background_orders).check().unwrap()
+    }
+
+    /// The obvious definition: the expected orders listed by hand, every bin tested for membership of a line's
+    /// window and background, the median by sorting a copy.
+    fn reference_lines(x: &[f64], step: f64, o: &CharacteristicOrders, k: usize, tol: f64, bg: f64) -> Vec<f64> {
+        let mut expected: Vec<(f64, f64)> = Vec::new();
+        expected.extend((1..=k).map(|h| (h as f64 * o.bpfo, h as f64 * o.bpfo)));
+        for h in 1..=k {
+            let c = h as f64 * o.bpfi;
+            expected.extend([(c, c), (c - 1.0, c), (c + 1.0, c)]);
+        }
+        expected.extend((1..=k).map(|h| (h as f64 * o.two_bsf, h as f64 * o.two_bsf)));
+        expected.extend([(o.ftf, o.ftf), (1.0, 1.0), (2.0, 2.0)]);
+        expected
+            .iter()
+            .map(|&(order, carrier)| {
+                let hw = tol * carrier;
+                let nearest = ((order / step).round() as i64).max(1);
+                let lo = (((order - hw) / step).floor() as i64).max(1).min(nearest);
+                let hi = (((order + hw) / step).ceil() as i64).max(nearest);
+                let nb = ((bg / step).round() as i64).max(1);
+                let mut peak = f64::NEG_INFINITY;
+                let mut background = Vec::new();
+                for (i, &v) in x.iter().enumerate() {
+                    let i = i as i64;
+                    if i >= lo && i <= hi {
+                        peak = peak.max(v);
+                    } else if i >= 1 && ((i >= lo - nb && i < lo) || (i > hi && i <= hi + nb)) {
+                        background.push(v);
+                    }
+                }
+                background.sort_by(|a, b| a.partial_cmp(b).unwrap());
+                let n = background.len();
+                let median = if !n.is_multiple_of(2) {
+                    background[n / 2]
+                } else {
+                    (background[n / 2 - 1] + background[n / 2]) / 2.0
+                };
+                ((peak + LINE_EPS) / (median + LINE_EPS)).ln()
+            })
+            .collect()
+    }
+
+    #[test]
+    fn lines_match_reference_over_many_grids() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+        let o = cwru_orders();
+        for case in 0..200 {
+            let len = rng.random_range(200..4000);
+            let x: Vec<f64> = (0..len).map(|_| rng.random::<f64>()).collect();
+            let step = rng.random_range(0.005..0.1);
+            let k = rng.random_range(1..6);
+            let tol = rng.random_range(0.005..0.1);
+            let bg = rng.random_range(0.05..2.5);
+            let enc = lines(k, tol, bg);
+            match enc.encode_normalised(&x, step) {
+                Ok(got) => {
+                    assert_eq!(got.features.len(), enc.n_features(), "case {case}");
+                    let want = reference_lines(&x, step, &o, k, tol, bg);
+                    if let Some(i) = (0..want.len()).find(|&i| got.features[i] != want[i]) {
+                        panic!(
+                            "case {case}: len {len} step {step}: first differing line {i}: {} vs {}",
+                            got.features[i], want[i]
+                        );
+                    }
+                    assert!(enc.highest_order(step).unwrap() <= (len - 1) as f64 * step + 1e-9, "case {case}");
+                }
+                Err(FeatureError::PastNyquist { needed_order, max_order }) => {
+                    assert!(needed_order > max_order, "case {case}");
+                    assert!(enc.highest_order(step).unwrap() > max_order, "case {case}");
+                }
+                Err(e) => panic!("case {case}: {e}"),
+            }
+        }
+    }
+
+    /// Seeded flat noise with a line (and its harmonics) at `order` shifted by `slip`.
+    fn spectrum_with_line(order: Option<f64>, slip: f64, step: f64, seed: u64) -> Vec<f64> {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        let mut x: Vec<f64> = (0..(40.0 / step) as usize).map(|_| rng.random_range(0.0..0.1)).collect();
+        if let Some(order) = order {
+            for h in 1..=3 {
+                x[(h as f64 * order * (1.0 + slip) / step).round() as usize] = 1.0 / h as f64;
+            }
+        }
+        x
+    }
+
+    #[test]
+    fn a_slipped_fault_line_lights_its_own_features_on_any_window_length() {
+        let o = cwru_orders();
+        let enc = lines(3, 0.03, 1.0);
+        // Features 0..3 are BPFO x 1..3, 3..12 BPFI x h with sidebands (carriers at 3, 6, 9).
+        for step in [1.0 / 29.95, 0.5 / 29.95, 0.25 / 29.95] {
+            for (seed, slip) in [(1, 0.0), (2, 0.02), (3, -0.02)] {
+                let healthy = enc.encode_normalised(&spectrum_with_line(None, 0.0, step, seed), step).unwrap().features;
+                let outer = enc.encode_normalised(&spectrum_with_line(Some(o.bpfo), slip, step, seed), step).unwrap();
+                let inner = enc.encode_normalised(&spectrum_with_line(Some(o.bpfi), slip, step, seed), step).unwrap();
+                for h in 0..3 {
+                    assert!(outer.features[h] > healthy[h] + 1.0, "step {step} slip {slip} BPFO x{}", h + 1);
+                    assert!(
+                        inner.features[3 + 3 * h] > healthy[3 + 3 * h] + 1.0,
+                        "step {step} slip {slip} BPFI x{}",
+                        h + 1
+                    );
+                }
+                // BPFO x 3 (10.75) falls within 3 % of BPFI x 2 (10.83): only the first BPFI line is BPFO-free.
+                assert!(outer.features[3] < healthy[3] + 1.0, "step {step}: BPFO is not BPFI");
+                assert!((outer.centre_orders[0] - o.bpfo).abs() < 1e-12);
+            }
+        }
+    }
+
+    #[test]
+    fn bad_line_params_name_the_field() {
+        let o = cwru_orders();
+        for (p, field) in [
+            (LineParams::new(o, 0, 0.03, 1.0), "harmonics"),
+            (LineParams::new(o, 3, 0.0, 1.0), "tolerance"),
+            (LineParams::new(o, 3, f64::NAN, 1.0), "tolerance"),
+            (LineParams::new(o, 3, 0.03, 0.0), "background_orders"),
+            (LineParams::new(CharacteristicOrders { bpfi: -1.0, ..o }, 3, 0.03, 1.0), "orders.bpfi"),
+        ] {
+            let err = p.check().unwrap_err();
+            assert!(err.to_string().contains(field), "{err}");
+        }
+        let err = lines(3, 0.03, 1.0).encode_normalised(&[0.0; 100], 0.1).unwrap_err();
+        assert!(matches!(err, FeatureError::PastNyquist { .. }), "{err}");
+        assert!(matches!(
+            lines(3, 0.03, 1.0).encode_normalised(&[0.0; 100], 0.0),
+            Err(FeatureError::BadOrderStep { .. })
+        ));
+    }
+
+    #[test]
+    fn encoder_specs_read_old_band_json_and_round_trip_both_kinds() {
+        let old: EncoderSpec = serde_json::from_str(r#"{"span_orders":0.4,"n_features":5,"overlap":0.1}"#).unwrap();
+        assert_eq!(old, EncoderSpec::Bands(EncoderParams::new(0.4, 5, 0.1)));
+        let line: EncoderSpec = LineParams::new(cwru_orders(), 4, 0.03, 1.0).into();
+        let json = serde_json::to_string(&line).unwrap();
+        assert_eq!(serde_json::from_str::<EncoderSpec>(&json).unwrap(), line);
+        assert_eq!(line.kind(), EncoderKind::Lines);
+        for encoder in [old.check().unwrap(), line.check().unwrap()] {
+            let bytes = postcard::to_allocvec(&encoder).unwrap();
+            assert_eq!(postcard::from_bytes::<Encoder>(&bytes).unwrap(), encoder);
+        }
+        assert!(serde_json::from_str::<EncoderSpec>(r#"{"span_orders":0.4,"n_features":5}"#).is_err());
     }
 }

@@ -26,7 +26,8 @@ use serde::{Deserialize, Serialize};
 use crate::bearing::BearingGeometry;
 use crate::classifier::{Pipeline, SvmParams};
 use crate::domain::FaultLabel;
-use crate::features::EncoderParams;
+use crate::dsp::BandSelection;
+use crate::features::EncoderSpec;
 
 pub const MAGIC: [u8; 8] = *b"SPALLMDL";
 pub const FORMAT_VERSION: u32 = 1;
@@ -104,7 +105,11 @@ pub struct ModelMetadata {
     /// RFC 3339 timestamp, e.g. `2026-12-13T09:30:00Z`.
     pub created_at: String,
     pub classes: Vec<FaultLabel>,
-    pub encoder: EncoderParams,
+    /// The encoder: the thesis' bands (`span_orders`, `n_features`, `overlap`) or the bearing's lines.
+    pub encoder: EncoderSpec,
+    /// The part of the record demodulated before the envelope spectrum; absent in older files = the whole band.
+    #[serde(default)]
+    pub demodulation: BandSelection,
     pub svm: SvmParams,
     /// The bearing the model is for.
     pub bearing: BearingGeometry,
@@ -129,12 +134,19 @@ impl ModelMetadata {
             created_at: created_at.into(),
             classes: pipeline.classes().to_vec(),
             encoder: pipeline.encoder().params(),
+            demodulation: BandSelection::WholeBand,
             svm: pipeline.svm().spec().params(),
             bearing,
             rig: rig.into(),
             training,
             cross_validation,
         }
+    }
+
+    /// The same metadata with the demodulation band the training windows were made with.
+    pub fn with_demodulation(mut self, demodulation: BandSelection) -> Self {
+        self.demodulation = demodulation;
+        self
     }
 
     fn validate(&self) -> Result<(), ModelFileError> {
@@ -494,7 +506,7 @@ mod tests {
         let mut wrong_classes = metadata.clone();
         wrong_classes.classes.pop();
         let mut wrong_encoder = metadata.clone();
-        wrong_encoder.encoder = EncoderParams::new(0.3, 49, 0.0);
+        wrong_encoder.encoder = EncoderParams::new(0.3, 49, 0.0).into();
         let mut wrong_svm = metadata.clone();
         wrong_svm.svm.kernel = SvmKernel::Rbf { gamma: 0.1 };
         let mut wrong_counts = metadata.clone();
@@ -542,5 +554,44 @@ mod tests {
         ] {
             assert!(!is_rfc3339(bad), "{bad}");
         }
+    }
+
+    #[test]
+    fn a_line_encoder_model_with_its_demodulation_band_round_trips() {
+        let (spectra, labels) = crate::classifier::pipeline_test_support::set(3, 4);
+        let orders = BearingGeometry::preset("6205-cwru-de").unwrap().characteristic_orders();
+        let encoder = crate::features::LineParams::new(orders, 2, 0.03, 1.0).check().unwrap();
+        let svm = crate::classifier::SvmParams::default().check().unwrap();
+        let pipeline = Pipeline::fit(encoder, &svm, &spectra, &labels).unwrap();
+        let (base, _) = small_model();
+        let band = BandSelection::Auto(crate::dsp::KurtogramParams::new(5));
+        let metadata = ModelMetadata::new(
+            &pipeline,
+            base.bearing,
+            "CWRU drive end",
+            base.training.clone(),
+            base.cross_validation.clone(),
+            "2026-12-13T09:30:00Z",
+        )
+        .with_demodulation(band);
+        let loaded = from_bytes(&to_bytes(&metadata, &pipeline).unwrap()).unwrap();
+        assert_eq!(loaded.metadata, metadata);
+        assert_eq!(loaded.metadata.demodulation, band);
+        assert_eq!(loaded.pipeline, pipeline);
+        assert_eq!(loaded.metadata.encoder.kind(), crate::features::EncoderKind::Lines);
+        for (i, s) in spectra.iter().enumerate() {
+            assert_eq!(loaded.pipeline.predict(s).unwrap(), pipeline.predict(s).unwrap(), "spectrum {i}");
+        }
+    }
+
+    #[test]
+    fn metadata_without_a_demodulation_band_reads_as_the_whole_band() {
+        let (metadata, pipeline) = small_model();
+        let mut json: serde_json::Value = serde_json::to_value(&metadata).unwrap();
+        assert!(json.as_object_mut().unwrap().remove("demodulation").is_some());
+        let bytes = reseal(&serde_json::to_vec(&json).unwrap(), &postcard::to_allocvec(&pipeline).unwrap());
+        let loaded = from_bytes(&bytes).unwrap();
+        assert_eq!(loaded.metadata.demodulation, BandSelection::WholeBand);
+        assert_eq!(loaded.metadata, metadata);
     }
 }

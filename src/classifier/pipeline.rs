@@ -8,7 +8,7 @@ use super::svm::{Classifier, SvmModel, SvmSpec};
 use super::{check_rows, ClassifierError, StandardScaler};
 use crate::domain::FaultLabel;
 use crate::dsp::EnvelopeSpectrum;
-use crate::features::BandEncoder;
+use crate::features::Encoder;
 
 /// The diagnosis of one envelope spectrum.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -40,7 +40,7 @@ impl Diagnosis {
 /// Encoder, scaler and SVM fitted together.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Pipeline {
-    encoder: BandEncoder,
+    encoder: Encoder,
     scaler: StandardScaler,
     svm: SvmModel,
 }
@@ -48,11 +48,12 @@ pub struct Pipeline {
 impl Pipeline {
     /// Fit the scaler and the SVM on encoded feature rows of the training data.
     pub fn fit_features(
-        encoder: BandEncoder,
+        encoder: impl Into<Encoder>,
         svm: &SvmSpec,
         rows: &[Vec<f64>],
         labels: &[FaultLabel],
     ) -> Result<Self, ClassifierError> {
+        let encoder = encoder.into();
         check_rows(rows, Some(encoder.n_features()))?;
         let scaler = StandardScaler::fit(rows)?;
         let scaled = scaler.transform_rows(rows)?;
@@ -62,17 +63,18 @@ impl Pipeline {
 
     /// Encode the spectra, then fit as [`Pipeline::fit_features`].
     pub fn fit(
-        encoder: BandEncoder,
+        encoder: impl Into<Encoder>,
         svm: &SvmSpec,
         spectra: &[EnvelopeSpectrum],
         labels: &[FaultLabel],
     ) -> Result<Self, ClassifierError> {
+        let encoder = encoder.into();
         let rows =
             spectra.iter().map(|s| Ok(encoder.encode(s)?.features)).collect::<Result<Vec<_>, ClassifierError>>()?;
         Self::fit_features(encoder, svm, &rows, labels)
     }
 
-    pub fn encoder(&self) -> &BandEncoder {
+    pub fn encoder(&self) -> &Encoder {
         &self.encoder
     }
 

@@ -8,6 +8,7 @@ use std::sync::atomic::AtomicBool;
 use anyhow::Context;
 use serde::Serialize;
 
+use crate::features::EncoderKind;
 use crate::training::run::{
     evaluate_manifests, parse_geometry, train_from_manifests, EvaluateOptions, EvaluationReport, TrainOptions,
 };
@@ -48,6 +49,22 @@ pub struct TrainArgs {
     /// Weight of the mean inner log-loss added to the mean inner error in the search objective.
     #[arg(long = "tie-break-weight", default_value_t = 0.01)]
     pub tie_break_weight: f64,
+    /// Encoder: `bands` (the thesis' order bands) or `lines` (the bearing's characteristic lines against their
+    /// local background).
+    #[arg(long, default_value = "bands", value_parser = parse_encoder_kind)]
+    pub encoder: EncoderKind,
+    /// Band demodulated before each envelope spectrum, stored in the model: `whole` (default), `auto` (fast
+    /// kurtogram per window) or `LOW:HIGH` in Hz.
+    #[arg(long)]
+    pub demodulation: Option<String>,
+}
+
+fn parse_encoder_kind(text: &str) -> Result<EncoderKind, String> {
+    match text {
+        "bands" => Ok(EncoderKind::Bands),
+        "lines" => Ok(EncoderKind::Lines),
+        other => Err(format!("'{other}': expected 'bands' or 'lines'")),
+    }
 }
 
 #[derive(Debug, clap::Args)]
@@ -137,6 +154,8 @@ pub fn train(args: &TrainArgs, out: &mut dyn Write) -> anyhow::Result<()> {
         target_sample_rate_hz: args.sample_rate_hz,
         bounds,
         tie_break_weight: args.tie_break_weight,
+        encoder: args.encoder,
+        demodulation: super::parse_band(args.demodulation.as_deref()).context("--demodulation")?,
         ..TrainOptions::default()
     };
     let terminal = std::io::stderr().is_terminal();

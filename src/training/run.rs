@@ -12,7 +12,8 @@
 //!   by zeroing its DFT bins above the target Nyquist and decimated by the integer ratio, so every window's
 //!   whole-band envelope covers the same frequencies (the CWRU healthy record is 48 kHz, its faults 12 kHz);
 //! - the (part of the) record is cut into non-overlapping windows of `window_s` ([`super::windows`]); each window's
-//!   whole-band envelope spectrum is computed in parallel (rayon, one [`EnvelopeWorkspace`] per thread) and only its
+//!   envelope spectrum (demodulated in [`LoadOptions::demodulation`], the whole band unless the model says
+//!   otherwise) is computed in parallel (rayon, one [`EnvelopeWorkspace`] per thread) and only its
 //!   normalised amplitude (eq. 59, over the whole spectrum) is kept, truncated after the last bin any encoder of the
 //!   search bounds can read (`(N max - 1) x round(di max x (1 - overlap min)) + di max` bins with
 //!   `di max = round(span max / order step)`): the memory per window is what the search can use, not the record's
@@ -21,7 +22,9 @@
 //!   speed and sample rate.
 //!
 //! Training ([`train_from_manifests`]): the search of [`super::search`] over [`SearchBounds::for_bearing`] (or the
-//! caller's bounds), with `needed_order` = the highest line of the classes trained plus its first sideband:
+//! caller's bounds) with the thesis' band encoder or the line encoder ([`TrainOptions::encoder`]; the lines'
+//! bounds are [`LineSearchBounds::for_orders`] of the bearing, and the windows keep the bins up to the highest line
+//! they can read), with `needed_order` = the highest line of the classes trained plus its first sideband:
 //! BPFO for outer race, BPFI + 1 (the shaft-order sideband an inner race fault carries) for inner race,
 //! 2 x BSF + FTF (the cage sideband) for ball. The model's manifest hash is the SHA-256 of the manifests'
 //! [`Manifest::content_hash`]es in the order given.
@@ -41,13 +44,17 @@ use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 
 use super::evaluate::{evaluate, majority_vote, ConfusionMatrix, Evaluation, KeyScore};
-use super::search::{search, CallRecord, CandidateParams, SearchBounds, SearchParams, TrainingSet, WindowSpectrum};
+use super::search::{
+    search_with, CallRecord, CandidateParams, EncoderSearch, LineSearchBounds, SearchBounds, SearchParams, TrainingSet,
+    WindowSpectrum,
+};
 use super::windows::window_ranges;
 use super::TrainingError;
 use crate::bearing::{BearingGeometry, CharacteristicOrders};
 use crate::classifier::{ClassifierError, Diagnosis, Pipeline};
 use crate::domain::{FaultLabel, SampleRate, ShaftSpeed};
 use crate::dsp::{BandSelection, DspError, EnvelopeWorkspace, FftPlanCache};
+use crate::features::EncoderKind;
 use crate::formats::manifest::{Manifest, ManifestEntry, ManifestError};
 use crate::formats::ReadLimits;
 use crate::model_file::{self, ModelFileError, ModelMetadata, TrainingSummary};
@@ -122,38 +129,56 @@ pub struct LoadOptions {
     /// module docs describe); `None` keeps every bin.
     pub keep_bins: Option<KeepBins>,
     pub limits: ReadLimits,
+    /// The part of each window's spectrum demodulated (the model's `demodulation`).
+    pub demodulation: BandSelection,
 }
 
 impl Default for LoadOptions {
     fn default() -> Self {
-        Self { window_s: 1.0, target_sample_rate_hz: None, keep_bins: None, limits: ReadLimits::default() }
+        Self {
+            window_s: 1.0,
+            target_sample_rate_hz: None,
+            keep_bins: None,
+            limits: ReadLimits::default(),
+            demodulation: BandSelection::WholeBand,
+        }
     }
 }
 
-/// The largest encoder a window's spectrum must serve: the bins kept are the most any encoder with a span up to
-/// `span_orders_max`, up to `n_features_max` bands and an overlap down to `overlap_min` reads.
+/// How many bins of a window's spectrum to keep: as many as the largest encoder of the search reads.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct KeepBins {
-    pub span_orders_max: f64,
-    pub n_features_max: usize,
-    pub overlap_min: f64,
+pub enum KeepBins {
+    /// Band encoders with a span up to `span_orders_max`, up to `n_features_max` bands and an overlap down to
+    /// `overlap_min`.
+    Bands { span_orders_max: f64, n_features_max: usize, overlap_min: f64 },
+    /// Line encoders of these bounds.
+    Lines(LineSearchBounds),
 }
 
 impl KeepBins {
     pub fn for_bounds(bounds: &SearchBounds) -> Self {
-        Self {
+        KeepBins::Bands {
             span_orders_max: bounds.span_orders[1],
             n_features_max: bounds.n_features[1],
             overlap_min: bounds.overlap[0],
         }
     }
 
-    /// Bins kept on a spectrum of this order step: band width and stride only grow with the span and shrink with
+    pub fn up_to_order(lines: LineSearchBounds) -> Self {
+        KeepBins::Lines(lines)
+    }
+
+    /// Bins kept on a spectrum of this order step. Bands: width and stride only grow with the span and shrink with
     /// the overlap (both rounded half to even, as the encoder rounds), so the largest encoder reads the most.
     pub fn bins(&self, order_step: f64) -> usize {
-        let di = (self.span_orders_max / order_step).round_ties_even().max(1.0);
-        let stride = (di * (1.0 - self.overlap_min)).round_ties_even().max(1.0);
-        let bins = (self.n_features_max.saturating_sub(1) as f64) * stride + di;
+        let bins = match *self {
+            KeepBins::Bands { span_orders_max, n_features_max, overlap_min } => {
+                let di = (span_orders_max / order_step).round_ties_even().max(1.0);
+                let stride = (di * (1.0 - overlap_min)).round_ties_even().max(1.0);
+                (n_features_max.saturating_sub(1) as f64) * stride + di
+            }
+            KeepBins::Lines(lines) => (lines.highest_order(order_step) / order_step).ceil() + 1.0,
+        };
         if bins.is_finite() && bins < usize::MAX as f64 {
             bins as usize
         } else {
@@ -419,7 +444,7 @@ pub fn load_windows(manifests: &[PathBuf], opts: &LoadOptions, cancel: &AtomicBo
             .map_init(EnvelopeWorkspace::new, |workspace, range| {
                 let start_s = offset_s + range.start as f64 / target.hz();
                 let spectrum = workspace
-                    .envelope_spectrum(&samples[range.clone()], target, row.speed, &BandSelection::WholeBand)
+                    .envelope_spectrum(&samples[range.clone()], target, row.speed, &opts.demodulation)
                     .map_err(|source| RunError::Spectrum {
                         manifest: manifest_name.clone(),
                         line: row.entry.line,
@@ -472,6 +497,12 @@ pub struct TrainOptions {
     pub tie_break_weight: f64,
     /// See [`LoadOptions::target_sample_rate_hz`].
     pub target_sample_rate_hz: Option<f64>,
+    /// The encoder searched: the thesis' bands or the bearing's lines.
+    pub encoder: EncoderKind,
+    /// Bounds of the line encoder's search; `None` = [`LineSearchBounds::for_orders`] of the bearing.
+    pub line_bounds: Option<LineSearchBounds>,
+    /// The band demodulated before each window's envelope spectrum, stored in the model.
+    pub demodulation: BandSelection,
 }
 
 impl Default for TrainOptions {
@@ -487,6 +518,9 @@ impl Default for TrainOptions {
             bounds: None,
             tie_break_weight: 0.01,
             target_sample_rate_hz: None,
+            encoder: EncoderKind::Bands,
+            line_bounds: None,
+            demodulation: BandSelection::WholeBand,
         }
     }
 }
@@ -548,11 +582,19 @@ pub fn train_from_manifests(
     let bearing = opts.bearing.or(stated).ok_or(RunError::NoBearing)?;
     let orders = bearing.characteristic_orders();
     let bounds = opts.bounds.clone().unwrap_or_else(|| SearchBounds::for_bearing(&orders));
+    let encoder_search = match opts.encoder {
+        EncoderKind::Bands => EncoderSearch::Bands,
+        EncoderKind::Lines => EncoderSearch::Lines(opts.line_bounds.unwrap_or(LineSearchBounds::for_orders(orders))),
+    };
     let load = LoadOptions {
         window_s: opts.window_s,
         target_sample_rate_hz: opts.target_sample_rate_hz,
-        keep_bins: Some(KeepBins::for_bounds(&bounds)),
+        keep_bins: Some(match encoder_search {
+            EncoderSearch::Bands => KeepBins::for_bounds(&bounds),
+            EncoderSearch::Lines(lines) => KeepBins::up_to_order(lines),
+        }),
         limits: ReadLimits::default(),
+        demodulation: opts.demodulation,
     };
     let loaded = load_windows(manifests, &load, cancel)?;
     let labels: Vec<FaultLabel> = loaded.info.iter().map(|w| w.label).collect();
@@ -573,7 +615,7 @@ pub fn train_from_manifests(
         needed_order: needed,
     };
     progress(0, opts.calls);
-    let result = search(&set, &params, &mut |record| progress(record.call + 1, opts.calls))?;
+    let result = search_with(&set, &params, &encoder_search, &mut |record| progress(record.call + 1, opts.calls))?;
     if cancel.load(Ordering::Relaxed) {
         return Err(RunError::Cancelled);
     }
@@ -588,7 +630,8 @@ pub fn train_from_manifests(
     };
     let created_at = format!("{:.0}", jiff::Timestamp::now());
     let metadata =
-        ModelMetadata::new(&result.pipeline, bearing, opts.rig.clone(), training, result.best_scores, created_at);
+        ModelMetadata::new(&result.pipeline, bearing, opts.rig.clone(), training, result.best_scores, created_at)
+            .with_demodulation(opts.demodulation);
     Ok(TrainedModel {
         metadata,
         pipeline: result.pipeline,
@@ -679,7 +722,13 @@ pub fn evaluate_manifests(
     let window_s = opts.window_s.unwrap_or(metadata.training.window_s);
     let [rate_lo, rate_hi] = metadata.training.sample_rate_hz_range;
     let target = opts.target_sample_rate_hz.or((rate_lo == rate_hi).then_some(rate_lo));
-    let load = LoadOptions { window_s, target_sample_rate_hz: target, keep_bins: None, limits: ReadLimits::default() };
+    let load = LoadOptions {
+        window_s,
+        target_sample_rate_hz: target,
+        keep_bins: None,
+        limits: ReadLimits::default(),
+        demodulation: metadata.demodulation,
+    };
     let loaded = load_windows(manifests, &load, cancel)?;
     let encoder = pipeline.encoder();
     let rows: Vec<Vec<f64>> = loaded

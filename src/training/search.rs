@@ -11,6 +11,9 @@
 //!   see, or that run past a window's Nyquist order) are not evaluated; they score [`infeasible_objective`], worse
 //!   than any feasible point.
 //! - Folds run in parallel (rayon); every fit is seeded, so a point's objective is a pure function of the point.
+//! - The encoder searched is the thesis' bands (span, N, overlap; [`search`]) or the bearing's lines (harmonics,
+//!   tolerance, background width; [`search_with`] and [`EncoderSearch::Lines`]); either takes the first three
+//!   dimensions of the space, the SVM's follow.
 
 use std::collections::BTreeMap;
 
@@ -24,7 +27,7 @@ use crate::bearing::CharacteristicOrders;
 use crate::classifier::{Classifier, Pipeline, StandardScaler, SvmKernel, SvmParams};
 use crate::domain::FaultLabel;
 use crate::dsp::EnvelopeSpectrum;
-use crate::features::{BandEncoder, EncoderParams};
+use crate::features::{Encoder, EncoderParams, EncoderSpec, LineParams};
 use crate::model_file::CrossValidationScores;
 
 /// What the encoder reads of one window's envelope spectrum.
@@ -95,7 +98,7 @@ impl TrainingSet {
     }
 
     /// Every window encoded, or why the encoder cannot serve (named by window).
-    fn encode(&self, encoder: &BandEncoder, needed_order: f64) -> Result<Vec<Vec<f64>>, String> {
+    fn encode(&self, encoder: &Encoder, needed_order: f64) -> Result<Vec<Vec<f64>>, String> {
         self.windows
             .iter()
             .enumerate()
@@ -152,7 +155,7 @@ impl SearchBounds {
         }
     }
 
-    fn space(&self) -> Result<Space, TrainingError> {
+    fn space(&self, encoder: &EncoderSearch) -> Result<Space, TrainingError> {
         if self.kernels.is_empty() {
             return Err(TrainingError::BadDimension { name: "kernel".into(), reason: "no kernel to choose".into() });
         }
@@ -164,10 +167,24 @@ impl SearchBounds {
                 KernelKind::Rbf => "rbf",
             })
             .collect();
+        // Dimensions 0-2 are the encoder's, whichever its kind, so the SVM's keep their positions.
+        let encoder_dims = match encoder {
+            EncoderSearch::Bands => [
+                Dimension::real("span_orders", self.span_orders[0], self.span_orders[1]),
+                Dimension::integer("n_features", self.n_features[0] as i64, self.n_features[1] as i64),
+                Dimension::real("overlap", self.overlap[0], self.overlap[1]),
+            ],
+            EncoderSearch::Lines(l) => [
+                Dimension::integer("harmonics", l.harmonics[0] as i64, l.harmonics[1] as i64),
+                Dimension::real("tolerance", l.tolerance[0], l.tolerance[1]),
+                Dimension::real("background_orders", l.background_orders[0], l.background_orders[1]),
+            ],
+        };
+        let [d0, d1, d2] = encoder_dims;
         Space::new(vec![
-            Dimension::real("span_orders", self.span_orders[0], self.span_orders[1]),
-            Dimension::integer("n_features", self.n_features[0] as i64, self.n_features[1] as i64),
-            Dimension::real("overlap", self.overlap[0], self.overlap[1]),
+            d0,
+            d1,
+            d2,
             Dimension::categorical("kernel", &names),
             Dimension::real("c", self.c[0], self.c[1]),
             Dimension::log_real("gamma", self.gamma[0], self.gamma[1]),
@@ -176,7 +193,7 @@ impl SearchBounds {
         ])
     }
 
-    fn params_at(&self, point: &Point, platt_seed: u64) -> CandidateParams {
+    fn params_at(&self, point: &Point, platt_seed: u64, encoder: &EncoderSearch) -> CandidateParams {
         let real = |i: usize| point[i].as_f64().unwrap_or(f64::NAN);
         let kernel = match point[3] {
             Value::Categorical(i) => self.kernels.get(i).copied().unwrap_or(KernelKind::Rbf),
@@ -187,17 +204,56 @@ impl SearchBounds {
             KernelKind::Polynomial => SvmKernel::Polynomial { gamma, coef0: real(7), degree: real(6) as u32 },
             KernelKind::Rbf => SvmKernel::Rbf { gamma },
         };
-        CandidateParams {
-            encoder: EncoderParams::new(real(0), real(1) as usize, real(2)),
-            svm: SvmParams::new(kernel, real(4)).platt_seed(platt_seed),
-        }
+        let encoder = match encoder {
+            EncoderSearch::Bands => EncoderParams::new(real(0), real(1) as usize, real(2)).into(),
+            EncoderSearch::Lines(l) => LineParams::new(l.orders, real(0) as usize, real(1), real(2)).into(),
+        };
+        CandidateParams { encoder, svm: SvmParams::new(kernel, real(4)).platt_seed(platt_seed) }
+    }
+}
+
+/// Which encoder the search tunes.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum EncoderSearch {
+    /// The thesis' bands, over the span, N and overlap of [`SearchBounds`].
+    Bands,
+    /// The bearing's characteristic lines ([`crate::features::LineEncoder`]).
+    Lines(LineSearchBounds),
+}
+
+/// Inclusive bounds of the line encoder's searched parameters, with the bearing whose lines it reads.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct LineSearchBounds {
+    pub orders: CharacteristicOrders,
+    pub harmonics: [usize; 2],
+    pub tolerance: [f64; 2],
+    pub background_orders: [f64; 2],
+}
+
+impl LineSearchBounds {
+    /// Harmonics 2-5 (a small fault shows few), tolerance 1-5 % of a line's order (slip of a few %), background
+    /// 0.5-2 orders on each side (wide enough for a median, narrow enough to stay local).
+    pub fn for_orders(orders: CharacteristicOrders) -> Self {
+        Self { orders, harmonics: [2, 5], tolerance: [0.01, 0.05], background_orders: [0.5, 2.0] }
+    }
+
+    /// The highest order any encoder of these bounds reads, on the coarsest bin spacing it may see
+    /// (`max_order_step`), so that loaders can keep only the bins the search can use.
+    pub fn highest_order(&self, max_order_step: f64) -> f64 {
+        let o = &self.orders;
+        let h = self.harmonics[1] as f64;
+        let stretch = 1.0 + self.tolerance[1];
+        let line =
+            (h * o.bpfo * stretch).max(h * o.bpfi * stretch + 1.0).max(h * o.two_bsf * stretch).max(2.0 * stretch);
+        // Two bins for the rounding of a window's edges outwards.
+        line + self.background_orders[1] + 2.0 * max_order_step
     }
 }
 
 /// One point of the search: encoder and SVM parameters.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct CandidateParams {
-    pub encoder: EncoderParams,
+    pub encoder: EncoderSpec,
     pub svm: SvmParams,
 }
 
@@ -342,6 +398,16 @@ pub fn search(
     params: &SearchParams,
     progress: &mut dyn FnMut(&CallRecord),
 ) -> Result<SearchResult, TrainingError> {
+    search_with(set, params, &EncoderSearch::Bands, progress)
+}
+
+/// [`search`] with a choice of encoder.
+pub fn search_with(
+    set: &TrainingSet,
+    params: &SearchParams,
+    encoder: &EncoderSearch,
+    progress: &mut dyn FnMut(&CallRecord),
+) -> Result<SearchResult, TrainingError> {
     leave_one_group_out(&set.groups)?;
     if !(params.tie_break_weight.is_finite() && params.tie_break_weight >= 0.0) {
         return Err(TrainingError::BadSetting {
@@ -357,7 +423,7 @@ pub fn search(
             value: params.needed_order,
         });
     }
-    let space = params.bounds.space()?;
+    let space = params.bounds.space(encoder)?;
     let optimiser = BayesOptParams {
         n_calls: params.calls,
         n_initial_points: params.initial_points,
@@ -369,7 +435,7 @@ pub fn search(
     let mut history: Vec<CallRecord> = Vec::with_capacity(params.calls);
     let mut data_error: Option<TrainingError> = None;
     let result = optimiser.minimize(&space, |point| {
-        let candidate = params.bounds.params_at(point, params.seed);
+        let candidate = params.bounds.params_at(point, params.seed, encoder);
         let (objective, scores, infeasible) =
             match cross_validate(set, &candidate, params.needed_order, params.tie_break_weight) {
                 Ok(s) => (s.objective, Some(s), None),
@@ -499,7 +565,7 @@ mod tests {
     fn wide_bands_confuse_close_lines_and_narrow_ones_separate_them() {
         let set = planted_set(5, 4);
         let point = |span: f64, n: usize, overlap: f64| CandidateParams {
-            encoder: EncoderParams::new(span, n, overlap),
+            encoder: EncoderParams::new(span, n, overlap).into(),
             svm: SvmParams::new(SvmKernel::Rbf { gamma: 0.05 }, 4.0),
         };
         // Band [3, 4) holds both lines (3.03..3.07 and 3.28..3.32): outer and inner race are indistinguishable.
@@ -534,7 +600,7 @@ mod tests {
         )
         .unwrap();
         let point = CandidateParams {
-            encoder: EncoderParams::new(0.1, 60, 0.0),
+            encoder: EncoderParams::new(0.1, 60, 0.0).into(),
             svm: SvmParams::new(SvmKernel::Rbf { gamma: 0.05 }, 4.0),
         };
         let s = cross_validate(&set, &point, 5.0, 0.0).unwrap();
@@ -554,5 +620,35 @@ mod tests {
             )
         };
         assert!(matches!(search(&one_group, &params, &mut |_| {}), Err(TrainingError::TooFewGroups { groups: 1 })));
+    }
+
+    #[test]
+    fn the_line_search_reads_the_planted_lines_and_keeps_them_inside_their_windows() {
+        let set = planted_set(5, 6);
+        // A bearing whose outer and inner race lines are the planted 3.05 and 3.30 orders.
+        let orders = CharacteristicOrders { ftf: 0.4, bpfo: 3.05, bpfi: 3.30, bsf: 1.2, two_bsf: 2.4 };
+        let lines =
+            LineSearchBounds { orders, harmonics: [1, 3], tolerance: [0.002, 0.015], background_orders: [0.2, 1.0] };
+        let params = SearchParams {
+            bounds: bounds(),
+            calls: 12,
+            initial_points: 6,
+            seed: 1,
+            tie_break_weight: 0.01,
+            needed_order: 4.3,
+        };
+        let result = search_with(&set, &params, &EncoderSearch::Lines(lines), &mut |_| {}).unwrap();
+        // Chance is 2/3 wrong; a noise peak may beat a healthy window's background in one fold.
+        assert!(result.best_scores.mean_error < 0.1, "{:?} {:?}", result.best, result.best_scores);
+        let EncoderSpec::Lines(best) = result.best.encoder else { panic!("{:?}", result.best.encoder) };
+        assert!((1..=3).contains(&best.harmonics), "{best:?}");
+        assert!((0.002..=0.015).contains(&best.tolerance), "{best:?}");
+        assert_eq!(result.pipeline.encoder().params(), result.best.encoder);
+        for r in &result.history {
+            assert!(r.infeasible.is_none(), "call {}: {:?}", r.call, r.infeasible);
+        }
+        // The loader's bound on the bins covers the largest encoder of the bounds.
+        let widest = LineParams::new(orders, 3, 0.015, 1.0).check().unwrap();
+        assert!(widest.highest_order(0.02).unwrap() <= lines.highest_order(0.02), "{}", lines.highest_order(0.02));
     }
 }

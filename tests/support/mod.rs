@@ -74,7 +74,8 @@ pub fn synthetic_model_bytes(seed: u64) -> Vec<u8> {
     let svm_params = SvmParams::new(SvmKernel::Rbf { gamma: 0.05 }, 4.0).platt_seed(seed);
     let groups: Vec<String> = (0..spectra.len()).map(|i| format!("synthetic-{}", (i % 12) % 2)).collect();
     let set = TrainingSet::new(spectra.iter().map(WindowSpectrum::from).collect(), labels.clone(), groups).unwrap();
-    let cv = cross_validate(&set, &CandidateParams { encoder: encoder_params, svm: svm_params }, 0.0, 0.01).unwrap();
+    let cv =
+        cross_validate(&set, &CandidateParams { encoder: encoder_params.into(), svm: svm_params }, 0.0, 0.01).unwrap();
     let encoder = encoder_params.check().unwrap();
     let svm = svm_params.check().unwrap();
     let pipeline = Pipeline::fit(encoder, &svm, &spectra, &labels).unwrap();
