@@ -8,7 +8,9 @@ half of the healthy record, which no training set ever sees.
 
 Protocol 3: cwru-p3-size{K}-train.csv is the real inner and outer race records of fault size K (one group per
 physical bearing); it is trained together with the simulated set, which brings the healthy class (first half).
-cwru-p3-size{K}-test.csv is the two other sizes' records (ball as unknown label) plus the healthy second half.
+cwru-p3-size{K}-realonly.csv is the same plus the healthy first half split in time into two groups (normal-a,
+normal-b): the baseline without simulation. cwru-p3-size{K}-test.csv is the two other sizes' records (ball as
+unknown label) plus the healthy second half.
 Run from docs/protocols/: python3 make_cwru_p23.py
 """
 import csv
@@ -16,6 +18,7 @@ import csv
 DATA = "../../../shared/data/cwru/"
 HEALTHY_S = 243938 / 48000.0  # normal_0_97.mat, X097_DE_time
 HALF_S = round(HEALTHY_S / 2, 3)
+INNER_SPLIT_S = round(HALF_S / 2, 3)
 COLUMNS = ["file", "label", "group", "rpm", "sample_rate_hz", "channel", "geometry", "start_s", "end_s",
            "load_hp", "fault_diameter_in"]
 
@@ -46,4 +49,7 @@ for size in ["0.007", "0.014", "0.021"]:
     train = [out(r) for r in rows if r["label"] in ("inner_race", "outer_race") and r["fault_diameter_in"] == size]
     test = [out(r) for r in rows if r["label"] != "healthy" and r["fault_diameter_in"] != size]
     write(f"cwru-p3-size{tag}-train.csv", train)
+    write(f"cwru-p3-size{tag}-realonly.csv",
+          train + [out(healthy[0], group="normal-a", start_s="0", end_s=str(INNER_SPLIT_S)),
+                   out(healthy[0], group="normal-b", start_s=str(INNER_SPLIT_S), end_s=str(HALF_S))])
     write(f"cwru-p3-size{tag}-test.csv", test + [healthy_test])
