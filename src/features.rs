@@ -400,7 +400,7 @@ impl LineEncoder {
 fn median(values: &mut [f64]) -> f64 {
     values.sort_unstable_by(f64::total_cmp);
     let n = values.len();
-    if !n.is_multiple_of(2) {
+    if n % 2 == 1 {
         values[n / 2]
     } else {
         (values[n / 2 - 1] + values[n / 2]) / 2.0
@@ -673,11 +673,8 @@ mod tests {
                 }
                 background.sort_by(|a, b| a.partial_cmp(b).unwrap());
                 let n = background.len();
-                let median = if !n.is_multiple_of(2) {
-                    background[n / 2]
-                } else {
-                    (background[n / 2 - 1] + background[n / 2]) / 2.0
-                };
+                let median =
+                    if n % 2 == 1 { background[n / 2] } else { (background[n / 2 - 1] + background[n / 2]) / 2.0 };
                 ((peak + LINE_EPS) / (median + LINE_EPS)).ln()
             })
             .collect()
