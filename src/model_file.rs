@@ -5,7 +5,7 @@
 //! ```text
 //!   offset  size  field
 //!   0       8     magic "SPALLMDL"
-//!   8       4     format version (u32), currently 1
+//!   8       4     format version (u32), currently 2 (version 1, band encoders only, still reads)
 //!   12      8     metadata length m (u64)
 //!   20      m     metadata, UTF-8 JSON (human-readable: `spall model inspect` prints it)
 //!   20+m    8     payload length p (u64)
@@ -30,7 +30,9 @@ use crate::dsp::BandSelection;
 use crate::features::EncoderSpec;
 
 pub const MAGIC: [u8; 8] = *b"SPALLMDL";
-pub const FORMAT_VERSION: u32 = 1;
+/// Version 2: the payload's encoder is the band or the line encoder ([`crate::features::Encoder`]); version 1 files
+/// (band encoder only) are read and converted.
+pub const FORMAT_VERSION: u32 = 2;
 /// Largest model file read: real models are a few MB (support vectors of a few thousand windows).
 pub const MAX_FILE_BYTES: u64 = 512 * 1024 * 1024;
 const HEADER_BYTES: usize = 8 + 4 + 8;
@@ -331,7 +333,12 @@ pub fn from_bytes(bytes: &[u8]) -> Result<ModelFile, ModelFileError> {
     let metadata: ModelMetadata =
         serde_json::from_slice(json).map_err(|e| ModelFileError::Metadata { reason: e.to_string() })?;
     metadata.validate()?;
-    let pipeline: Pipeline = match postcard::from_bytes(payload) {
+    let decoded = if version == 1 {
+        postcard::from_bytes::<crate::classifier::PipelineV1>(payload).map(Pipeline::from)
+    } else {
+        postcard::from_bytes::<Pipeline>(payload)
+    };
+    let pipeline: Pipeline = match decoded {
         Ok(p) => p,
         Err(e) => return Err(ModelFileError::Payload { reason: e.to_string() }),
     };
@@ -477,9 +484,9 @@ mod tests {
         assert!(err.to_string().contains("not a spall model file"));
         let (metadata, pipeline) = small_model();
         let mut bytes = to_bytes(&metadata, &pipeline).unwrap();
-        bytes[8..12].copy_from_slice(&2u32.to_le_bytes());
+        bytes[8..12].copy_from_slice(&3u32.to_le_bytes());
         let err = from_bytes(&bytes).unwrap_err();
-        assert!(matches!(err, ModelFileError::NewerFormat { found: 2, supported: 1, .. }), "{err}");
+        assert!(matches!(err, ModelFileError::NewerFormat { found: 3, supported: 2, .. }), "{err}");
         assert!(err.to_string().contains("newer"), "{err}");
         let err = load(Path::new("../definitely/not/here.spall")).unwrap_err();
         assert!(err.to_string().contains("not/here.spall"), "{err}");
@@ -593,5 +600,22 @@ mod tests {
         let loaded = from_bytes(&bytes).unwrap();
         assert_eq!(loaded.metadata.demodulation, BandSelection::WholeBand);
         assert_eq!(loaded.metadata, metadata);
+    }
+
+    #[test]
+    fn a_version_1_file_with_a_band_encoder_still_loads() {
+        let (metadata, pipeline) = small_model();
+        let v1_payload = postcard::to_allocvec(&pipeline.to_v1().unwrap()).unwrap();
+        let mut bytes = reseal(&serde_json::to_vec(&metadata).unwrap(), &v1_payload);
+        bytes[8..12].copy_from_slice(&1u32.to_le_bytes());
+        let covered = bytes.len() - 4;
+        let crc = crc32fast::hash(&bytes[..covered]);
+        bytes[covered..].copy_from_slice(&crc.to_le_bytes());
+        let loaded = from_bytes(&bytes).unwrap();
+        assert_eq!(loaded.pipeline, pipeline);
+        assert_eq!(loaded.metadata, metadata);
+        // A version-2 reader given a version-1 payload under a version-2 header refuses it rather than misreading.
+        let wrong = reseal(&serde_json::to_vec(&metadata).unwrap(), &v1_payload);
+        assert!(matches!(from_bytes(&wrong), Err(ModelFileError::Payload { .. })));
     }
 }

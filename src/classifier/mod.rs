@@ -11,6 +11,7 @@ mod pipeline;
 mod scaler;
 mod svm;
 
+pub(crate) use pipeline::PipelineV1;
 pub use pipeline::{Diagnosis, Pipeline};
 pub use scaler::StandardScaler;
 pub use svm::{Classifier, SvmKernel, SvmModel, SvmParams, SvmSpec};

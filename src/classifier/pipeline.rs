@@ -8,7 +8,7 @@ use super::svm::{Classifier, SvmModel, SvmSpec};
 use super::{check_rows, ClassifierError, StandardScaler};
 use crate::domain::FaultLabel;
 use crate::dsp::EnvelopeSpectrum;
-use crate::features::Encoder;
+use crate::features::{BandEncoder, Encoder};
 
 /// The diagnosis of one envelope spectrum.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -45,7 +45,31 @@ pub struct Pipeline {
     svm: SvmModel,
 }
 
+/// The payload of model files of format version 1, written before the encoder could be a line encoder: the same
+/// fields with a band encoder in place of [`Encoder`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub(crate) struct PipelineV1 {
+    encoder: BandEncoder,
+    scaler: StandardScaler,
+    svm: SvmModel,
+}
+
+impl From<PipelineV1> for Pipeline {
+    fn from(p: PipelineV1) -> Self {
+        Self { encoder: Encoder::Bands(p.encoder), scaler: p.scaler, svm: p.svm }
+    }
+}
+
 impl Pipeline {
+    /// The version-1 payload of a band-encoder pipeline (tests of reading old files).
+    #[cfg(test)]
+    pub(crate) fn to_v1(&self) -> Option<PipelineV1> {
+        match self.encoder {
+            Encoder::Bands(encoder) => Some(PipelineV1 { encoder, scaler: self.scaler.clone(), svm: self.svm.clone() }),
+            Encoder::Lines(_) => None,
+        }
+    }
+
     /// Fit the scaler and the SVM on encoded feature rows of the training data.
     pub fn fit_features(
         encoder: impl Into<Encoder>,
