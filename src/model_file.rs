@@ -5,7 +5,7 @@
 //! ```text
 //!   offset  size  field
 //!   0       8     magic "SPALLMDL"
-//!   8       4     format version (u32), currently 1
+//!   8       4     format version (u32), currently 2 (version 1, band encoders only, still reads)
 //!   12      8     metadata length m (u64)
 //!   20      m     metadata, UTF-8 JSON (human-readable: `spall model inspect` prints it)
 //!   20+m    8     payload length p (u64)
@@ -26,10 +26,13 @@ use serde::{Deserialize, Serialize};
 use crate::bearing::BearingGeometry;
 use crate::classifier::{Pipeline, SvmParams};
 use crate::domain::FaultLabel;
-use crate::features::EncoderParams;
+use crate::dsp::BandSelection;
+use crate::features::EncoderSpec;
 
 pub const MAGIC: [u8; 8] = *b"SPALLMDL";
-pub const FORMAT_VERSION: u32 = 1;
+/// Version 2: the payload's encoder is the band or the line encoder ([`crate::features::Encoder`]); version 1 files
+/// (band encoder only) are read and converted.
+pub const FORMAT_VERSION: u32 = 2;
 /// Largest model file read: real models are a few MB (support vectors of a few thousand windows).
 pub const MAX_FILE_BYTES: u64 = 512 * 1024 * 1024;
 const HEADER_BYTES: usize = 8 + 4 + 8;
@@ -104,7 +107,11 @@ pub struct ModelMetadata {
     /// RFC 3339 timestamp, e.g. `2026-12-13T09:30:00Z`.
     pub created_at: String,
     pub classes: Vec<FaultLabel>,
-    pub encoder: EncoderParams,
+    /// The encoder: the thesis' bands (`span_orders`, `n_features`, `overlap`) or the bearing's lines.
+    pub encoder: EncoderSpec,
+    /// The part of the record demodulated before the envelope spectrum; absent in older files = the whole band.
+    #[serde(default)]
+    pub demodulation: BandSelection,
     pub svm: SvmParams,
     /// The bearing the model is for.
     pub bearing: BearingGeometry,
@@ -129,12 +136,19 @@ impl ModelMetadata {
             created_at: created_at.into(),
             classes: pipeline.classes().to_vec(),
             encoder: pipeline.encoder().params(),
+            demodulation: BandSelection::WholeBand,
             svm: pipeline.svm().spec().params(),
             bearing,
             rig: rig.into(),
             training,
             cross_validation,
         }
+    }
+
+    /// The same metadata with the demodulation band the training windows were made with.
+    pub fn with_demodulation(mut self, demodulation: BandSelection) -> Self {
+        self.demodulation = demodulation;
+        self
     }
 
     fn validate(&self) -> Result<(), ModelFileError> {
@@ -319,7 +333,12 @@ pub fn from_bytes(bytes: &[u8]) -> Result<ModelFile, ModelFileError> {
     let metadata: ModelMetadata =
         serde_json::from_slice(json).map_err(|e| ModelFileError::Metadata { reason: e.to_string() })?;
     metadata.validate()?;
-    let pipeline: Pipeline = match postcard::from_bytes(payload) {
+    let decoded = if version == 1 {
+        postcard::from_bytes::<crate::classifier::PipelineV1>(payload).map(Pipeline::from)
+    } else {
+        postcard::from_bytes::<Pipeline>(payload)
+    };
+    let pipeline: Pipeline = match decoded {
         Ok(p) => p,
         Err(e) => return Err(ModelFileError::Payload { reason: e.to_string() }),
     };
@@ -465,9 +484,9 @@ mod tests {
         assert!(err.to_string().contains("not a spall model file"));
         let (metadata, pipeline) = small_model();
         let mut bytes = to_bytes(&metadata, &pipeline).unwrap();
-        bytes[8..12].copy_from_slice(&2u32.to_le_bytes());
+        bytes[8..12].copy_from_slice(&3u32.to_le_bytes());
         let err = from_bytes(&bytes).unwrap_err();
-        assert!(matches!(err, ModelFileError::NewerFormat { found: 2, supported: 1, .. }), "{err}");
+        assert!(matches!(err, ModelFileError::NewerFormat { found: 3, supported: 2, .. }), "{err}");
         assert!(err.to_string().contains("newer"), "{err}");
         let err = load(Path::new("../definitely/not/here.spall")).unwrap_err();
         assert!(err.to_string().contains("not/here.spall"), "{err}");
@@ -494,7 +513,7 @@ mod tests {
         let mut wrong_classes = metadata.clone();
         wrong_classes.classes.pop();
         let mut wrong_encoder = metadata.clone();
-        wrong_encoder.encoder = EncoderParams::new(0.3, 49, 0.0);
+        wrong_encoder.encoder = EncoderParams::new(0.3, 49, 0.0).into();
         let mut wrong_svm = metadata.clone();
         wrong_svm.svm.kernel = SvmKernel::Rbf { gamma: 0.1 };
         let mut wrong_counts = metadata.clone();
@@ -542,5 +561,61 @@ mod tests {
         ] {
             assert!(!is_rfc3339(bad), "{bad}");
         }
+    }
+
+    #[test]
+    fn a_line_encoder_model_with_its_demodulation_band_round_trips() {
+        let (spectra, labels) = crate::classifier::pipeline_test_support::set(3, 4);
+        let orders = BearingGeometry::preset("6205-cwru-de").unwrap().characteristic_orders();
+        let encoder = crate::features::LineParams::new(orders, 2, 0.03, 1.0).check().unwrap();
+        let svm = crate::classifier::SvmParams::default().check().unwrap();
+        let pipeline = Pipeline::fit(encoder, &svm, &spectra, &labels).unwrap();
+        let (base, _) = small_model();
+        let band = BandSelection::Auto(crate::dsp::KurtogramParams::new(5));
+        let metadata = ModelMetadata::new(
+            &pipeline,
+            base.bearing,
+            "CWRU drive end",
+            base.training.clone(),
+            base.cross_validation.clone(),
+            "2026-12-13T09:30:00Z",
+        )
+        .with_demodulation(band);
+        let loaded = from_bytes(&to_bytes(&metadata, &pipeline).unwrap()).unwrap();
+        assert_eq!(loaded.metadata, metadata);
+        assert_eq!(loaded.metadata.demodulation, band);
+        assert_eq!(loaded.pipeline, pipeline);
+        assert_eq!(loaded.metadata.encoder.kind(), crate::features::EncoderKind::Lines);
+        for (i, s) in spectra.iter().enumerate() {
+            assert_eq!(loaded.pipeline.predict(s).unwrap(), pipeline.predict(s).unwrap(), "spectrum {i}");
+        }
+    }
+
+    #[test]
+    fn metadata_without_a_demodulation_band_reads_as_the_whole_band() {
+        let (metadata, pipeline) = small_model();
+        let mut json: serde_json::Value = serde_json::to_value(&metadata).unwrap();
+        assert!(json.as_object_mut().unwrap().remove("demodulation").is_some());
+        let bytes = reseal(&serde_json::to_vec(&json).unwrap(), &postcard::to_allocvec(&pipeline).unwrap());
+        let loaded = from_bytes(&bytes).unwrap();
+        assert_eq!(loaded.metadata.demodulation, BandSelection::WholeBand);
+        assert_eq!(loaded.metadata, metadata);
+    }
+
+    #[test]
+    fn a_version_1_file_with_a_band_encoder_still_loads() {
+        let (metadata, pipeline) = small_model();
+        let v1_payload = postcard::to_allocvec(&pipeline.to_v1().unwrap()).unwrap();
+        let mut bytes = reseal(&serde_json::to_vec(&metadata).unwrap(), &v1_payload);
+        bytes[8..12].copy_from_slice(&1u32.to_le_bytes());
+        let covered = bytes.len() - 4;
+        let crc = crc32fast::hash(&bytes[..covered]);
+        bytes[covered..].copy_from_slice(&crc.to_le_bytes());
+        let loaded = from_bytes(&bytes).unwrap();
+        assert_eq!(loaded.pipeline, pipeline);
+        assert_eq!(loaded.metadata, metadata);
+        // A version-2 reader given a version-1 payload under a version-2 header refuses it rather than misreading.
+        let wrong = reseal(&serde_json::to_vec(&metadata).unwrap(), &v1_payload);
+        assert!(matches!(from_bytes(&wrong), Err(ModelFileError::Payload { .. })));
     }
 }

@@ -8,7 +8,7 @@ use super::svm::{Classifier, SvmModel, SvmSpec};
 use super::{check_rows, ClassifierError, StandardScaler};
 use crate::domain::FaultLabel;
 use crate::dsp::EnvelopeSpectrum;
-use crate::features::BandEncoder;
+use crate::features::{BandEncoder, Encoder};
 
 /// The diagnosis of one envelope spectrum.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -40,19 +40,44 @@ impl Diagnosis {
 /// Encoder, scaler and SVM fitted together.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Pipeline {
+    encoder: Encoder,
+    scaler: StandardScaler,
+    svm: SvmModel,
+}
+
+/// The payload of model files of format version 1, written before the encoder could be a line encoder: the same
+/// fields with a band encoder in place of [`Encoder`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub(crate) struct PipelineV1 {
     encoder: BandEncoder,
     scaler: StandardScaler,
     svm: SvmModel,
 }
 
+impl From<PipelineV1> for Pipeline {
+    fn from(p: PipelineV1) -> Self {
+        Self { encoder: Encoder::Bands(p.encoder), scaler: p.scaler, svm: p.svm }
+    }
+}
+
 impl Pipeline {
+    /// The version-1 payload of a band-encoder pipeline (tests of reading old files).
+    #[cfg(test)]
+    pub(crate) fn to_v1(&self) -> Option<PipelineV1> {
+        match self.encoder {
+            Encoder::Bands(encoder) => Some(PipelineV1 { encoder, scaler: self.scaler.clone(), svm: self.svm.clone() }),
+            Encoder::Lines(_) => None,
+        }
+    }
+
     /// Fit the scaler and the SVM on encoded feature rows of the training data.
     pub fn fit_features(
-        encoder: BandEncoder,
+        encoder: impl Into<Encoder>,
         svm: &SvmSpec,
         rows: &[Vec<f64>],
         labels: &[FaultLabel],
     ) -> Result<Self, ClassifierError> {
+        let encoder = encoder.into();
         check_rows(rows, Some(encoder.n_features()))?;
         let scaler = StandardScaler::fit(rows)?;
         let scaled = scaler.transform_rows(rows)?;
@@ -62,17 +87,18 @@ impl Pipeline {
 
     /// Encode the spectra, then fit as [`Pipeline::fit_features`].
     pub fn fit(
-        encoder: BandEncoder,
+        encoder: impl Into<Encoder>,
         svm: &SvmSpec,
         spectra: &[EnvelopeSpectrum],
         labels: &[FaultLabel],
     ) -> Result<Self, ClassifierError> {
+        let encoder = encoder.into();
         let rows =
             spectra.iter().map(|s| Ok(encoder.encode(s)?.features)).collect::<Result<Vec<_>, ClassifierError>>()?;
         Self::fit_features(encoder, svm, &rows, labels)
     }
 
-    pub fn encoder(&self) -> &BandEncoder {
+    pub fn encoder(&self) -> &Encoder {
         &self.encoder
     }
 
