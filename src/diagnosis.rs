@@ -119,8 +119,26 @@ pub fn diagnose(
         return Err(DiagnosisError::WindowLength { window_s });
     }
     let encoder = model.pipeline.encoder();
-    let fs = sample_rate.hz();
     let mut warnings = Vec::new();
+    // A record sampled a whole multiple faster than the model's analysis rate is brought to that rate the way
+    // training and `spall evaluate` bring theirs, so the envelope covers the band the model learnt.
+    let decimated;
+    let (samples, sample_rate) = match analysis_decimation(model, sample_rate) {
+        Some((factor, rate)) => {
+            decimated = crate::training::run::decimate(samples, factor);
+            warnings.push(Warning {
+                code: "decimated",
+                message: format!(
+                    "the record was low-passed and decimated from {} Hz to the model's {} Hz (factor {factor})",
+                    sample_rate.hz(),
+                    rate.hz()
+                ),
+            });
+            (decimated.as_slice(), rate)
+        }
+        None => (samples, sample_rate),
+    };
+    let fs = sample_rate.hz();
 
     // The encoder reads a fixed band of orders: the sample rate must reach it at this speed.
     let needed_order = encoder_reach(encoder, window_s, fs, shaft)?;
@@ -267,6 +285,19 @@ pub fn diagnose(
         warnings,
         evidence,
     })
+}
+
+/// `(factor, rate)` when `rate` is a whole multiple (2 or more) of the single rate the model was trained at.
+fn analysis_decimation(model: &ModelFile, rate: SampleRate) -> Option<(usize, SampleRate)> {
+    let [lo, hi] = model.metadata.training.sample_rate_hz_range;
+    if (hi - lo).abs() > 1e-9 * hi {
+        return None;
+    }
+    let ratio = rate.hz() / lo;
+    let factor = ratio.round();
+    ((ratio - factor).abs() < 1e-9 * ratio && factor >= 2.0)
+        .then(|| SampleRate::new(lo).ok().map(|r| (factor as usize, r)))
+        .flatten()
 }
 
 /// Fewest spectrum bins one encoder band may span: below it a record is too short to resolve the bands.

@@ -432,3 +432,51 @@ async fn a_training_job_trains_a_candidate_model_that_serves() {
     assert_eq!(answer["model"]["id"], id.as_str());
     server.stop().await;
 }
+
+/// Samples `[start_s, start_s + seconds)` of a channel of a shared CWRU file.
+fn cwru_window(file: &str, channel: &str, rate_hz: f64, start_s: f64, seconds: f64) -> Vec<f64> {
+    let path = std::path::Path::new("../shared/data/cwru").join(file);
+    let recording = spall::formats::read_recording(&path, &spall::formats::ReadOptions::with_channel(channel)).unwrap();
+    let start = (start_s * rate_hz) as usize;
+    recording.samples[start..start + (seconds * rate_hz) as usize].to_vec()
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_shipped_model_diagnoses_real_cwru_windows_over_json_binary_and_files() {
+    let model = std::fs::read("models/default.spall").unwrap();
+    let server = TestServer::start(Some(&model), None, &[]).await;
+    let c = client();
+
+    // Outer race, 0.007 in, 0 HP, as JSON.
+    let outer = cwru_window("12k_Drive_End_OR007@6_0_130.mat", "X130_DE_time", 12_000.0, 1.0, 1.0);
+    let body = json!({"sample_rate_hz": 12_000.0, "shaft_speed_rpm": 1796.0, "acceleration": outer});
+    let (status, answer) = json_of(c.post(server.url("/v1/diagnose")).json(&body).send().await.unwrap()).await;
+    assert_eq!((status, answer["label"].as_str()), (200, Some("outer_race")), "{answer}");
+
+    // Inner race, 0.021 in, 0 HP, as binary f32.
+    let inner = cwru_window("12k_Drive_End_IR021_0_209.mat", "X209_DE_time", 12_000.0, 2.0, 1.0);
+    let url = server.url("/v1/diagnose?sample_rate_hz=12000&shaft_speed_rpm=1797");
+    let response = c.post(&url).header("content-type", "application/octet-stream").body(f32_body(&inner)).send().await;
+    let (status, answer) = json_of(response.unwrap()).await;
+    assert_eq!((status, answer["label"].as_str()), (200, Some("inner_race")), "{answer}");
+
+    // Healthy: the second half of the baseline (never used in training), sent at its own 48 kHz.
+    let healthy = cwru_window("normal_0_97.mat", "X097_DE_time", 48_000.0, 3.0, 1.0);
+    let url = server.url("/v1/diagnose?sample_rate_hz=48000&shaft_speed_rpm=1796");
+    let response =
+        c.post(&url).header("content-type", "application/octet-stream").body(f32_body(&healthy)).send().await;
+    let (status, answer) = json_of(response.unwrap()).await;
+    assert_eq!((status, answer["label"].as_str()), (200, Some("healthy")), "{answer}");
+    assert!(answer["warnings"].as_array().unwrap().iter().any(|w| w["code"] == "decimated"), "{answer}");
+
+    // A whole real file through the batch route: the rate comes from the form, the speed from the file.
+    let file = std::fs::read("../shared/data/cwru/12k_Drive_End_IR014_0_169.mat").unwrap();
+    let form = reqwest::multipart::Form::new()
+        .text("sample_rate_hz", "12000")
+        .part("file", reqwest::multipart::Part::bytes(file).file_name("12k_Drive_End_IR014_0_169.mat"));
+    let response = c.post(server.url("/v1/diagnose/files")).multipart(form).send().await.unwrap();
+    let (status, answer) = json_of(response).await;
+    assert_eq!(status, 200, "{answer}");
+    assert_eq!(answer["results"][0]["diagnosis"]["label"], "inner_race", "{answer}");
+    server.stop().await;
+}

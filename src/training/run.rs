@@ -272,7 +272,7 @@ fn time_range(
 }
 
 /// `samples` low-passed at `rate / factor / 2` by zeroing DFT bins (circular, zero-phase) and decimated by `factor`.
-fn decimate(samples: &[f64], factor: usize) -> Vec<f64> {
+pub fn decimate(samples: &[f64], factor: usize) -> Vec<f64> {
     if factor <= 1 {
         return samples.to_vec();
     }
