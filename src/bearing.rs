@@ -22,6 +22,8 @@ pub enum BearingError {
     BallLargerThanPitch { ball_diameter_m: f64, pitch_diameter_m: f64 },
     #[error("unknown bearing preset '{name}': known presets are {known}")]
     UnknownPreset { name: String, known: String },
+    #[error("bearing geometry '{text}': {reason}; expected a preset name or Z,ball_mm,pitch_mm[,contact_deg]")]
+    Unparsable { text: String, reason: String },
 }
 
 const INCH_M: f64 = 0.0254;
@@ -114,6 +116,31 @@ impl BearingGeometry {
             .unwrap_or_else(|| {
                 Err(BearingError::UnknownPreset { name: name.to_string(), known: Self::preset_names().join(", ") })
             })
+    }
+
+    /// A preset name, or the numbers `Z,ball_mm,pitch_mm[,contact_deg]` as plant engineers write them.
+    pub fn parse(text: &str) -> Result<Self, BearingError> {
+        if !text.contains(',') {
+            return Self::preset(text);
+        }
+        let unparsable = |reason: String| BearingError::Unparsable { text: text.to_string(), reason };
+        let parts: Vec<&str> = text.split(',').map(str::trim).collect();
+        if !(3..=4).contains(&parts.len()) {
+            return Err(unparsable(format!("{} comma-separated values", parts.len())));
+        }
+        let number = |i: usize, what: &str| {
+            parts[i].parse::<f64>().map_err(|_| unparsable(format!("{what} '{}' is not a number", parts[i])))
+        };
+        let z: u32 = parts[0]
+            .parse()
+            .map_err(|_| unparsable(format!("rolling elements '{}' is not a whole number", parts[0])))?;
+        let contact_deg = if parts.len() == 4 { number(3, "contact angle")? } else { 0.0 };
+        Self::new(
+            z,
+            number(1, "ball diameter (mm)")? * 1e-3,
+            number(2, "pitch diameter (mm)")? * 1e-3,
+            contact_deg.to_radians(),
+        )
     }
 
     pub fn preset_names() -> Vec<&'static str> {
@@ -227,6 +254,20 @@ mod tests {
         assert!(close(hz.bpfi, 123.6, 0.05), "bpfi {}", hz.bpfi);
         assert!(close(hz.bpfo, 76.25, 0.25) && close(hz.bpfi, 123.0, 0.7));
         assert!(close(hz.bpfo + hz.bpfi, 8.0 * 25.0, 1e-9), "BPFO + BPFI = Z x shaft");
+    }
+
+    #[test]
+    fn geometry_text_is_a_preset_or_the_numbers() {
+        assert_eq!(BearingGeometry::parse("6205-cwru-de").unwrap(), BearingGeometry::preset("6205-cwru-de").unwrap());
+        let g = BearingGeometry::parse("9, 7.94, 39.04, 15").unwrap();
+        assert_eq!(g.rolling_elements(), 9);
+        assert!((g.contact_angle_rad() - 15f64.to_radians()).abs() < 1e-12);
+        for (bad, says) in
+            [("9,x,39", "'x'"), ("9,7.94", "2 comma"), ("nine,7,39", "whole number"), ("9,50,39", "ball")]
+        {
+            let err = BearingGeometry::parse(bad).unwrap_err().to_string();
+            assert!(err.contains(says), "{bad}: {err}");
+        }
     }
 
     #[test]

@@ -227,28 +227,7 @@ pub fn run(cli: Cli, out: &mut dyn Write) -> anyhow::Result<()> {
 
 /// A preset name, or the numbers `Z,ball_mm,pitch_mm[,contact_deg]`.
 pub fn parse_geometry(text: &str) -> anyhow::Result<BearingGeometry> {
-    if !text.contains(',') {
-        return Ok(BearingGeometry::preset(text)?);
-    }
-    let parts: Vec<&str> = text.split(',').map(str::trim).collect();
-    if !(3..=4).contains(&parts.len()) {
-        anyhow::bail!("bearing geometry '{text}': expected a preset name or Z,ball_mm,pitch_mm[,contact_deg]");
-    }
-    let number = |i: usize, what: &str| -> anyhow::Result<f64> {
-        parts[i]
-            .parse::<f64>()
-            .with_context(|| format!("bearing geometry '{text}': {what} '{}' is not a number", parts[i]))
-    };
-    let z: u32 = parts[0]
-        .parse()
-        .with_context(|| format!("bearing geometry '{text}': rolling elements '{}' is not a whole number", parts[0]))?;
-    let contact_deg = if parts.len() == 4 { number(3, "contact angle")? } else { 0.0 };
-    Ok(BearingGeometry::new(
-        z,
-        number(1, "ball diameter (mm)")? * 1e-3,
-        number(2, "pitch diameter (mm)")? * 1e-3,
-        contact_deg.to_radians(),
-    )?)
+    Ok(BearingGeometry::parse(text)?)
 }
 
 /// `auto`, `LOW:HIGH` (Hz) or nothing (whole band).

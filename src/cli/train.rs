@@ -9,9 +9,7 @@ use anyhow::Context;
 use serde::Serialize;
 
 use crate::features::EncoderKind;
-use crate::training::run::{
-    evaluate_manifests, parse_geometry, train_from_manifests, EvaluateOptions, EvaluationReport, TrainOptions,
-};
+use crate::training::run::{evaluate_manifests, train_from_manifests, EvaluateOptions, EvaluationReport, TrainOptions};
 use crate::training::search::{CandidateParams, SearchBounds};
 
 #[derive(Debug, clap::Args)]
@@ -133,7 +131,7 @@ pub fn train(args: &TrainArgs, out: &mut dyn Write) -> anyhow::Result<()> {
     let bearing = args
         .geometry
         .as_deref()
-        .map(|g| parse_geometry(g).map_err(|reason| anyhow::anyhow!("--geometry '{g}': {reason}")))
+        .map(|g| crate::bearing::BearingGeometry::parse(g).map_err(|e| anyhow::anyhow!("--geometry: {e}")))
         .transpose()?;
     let bounds = match &args.bounds {
         None => None,

@@ -311,7 +311,7 @@ fn row_bearing(manifest: &Manifest, entry: &ManifestEntry) -> Result<Option<Bear
         reason,
     };
     if let Some(text) = entry.metadata_value("geometry").map(str::trim).filter(|t| !t.is_empty()) {
-        return parse_geometry(text).map(Some).map_err(|reason| bad(text, reason));
+        return BearingGeometry::parse(text).map(Some).map_err(|e| bad(text, e.to_string()));
     }
     let Some(text) = entry.metadata_value("bearing").map(str::trim).filter(|t| !t.is_empty()) else {
         return Ok(None);
@@ -334,21 +334,6 @@ fn row_bearing(manifest: &Manifest, entry: &ManifestEntry) -> Result<Option<Bear
                 && (p.pitch_diameter_m() - parsed.pitch_diameter_m()).abs() <= 0.5e-5
         });
     Ok(Some(snapped.unwrap_or(parsed)))
-}
-
-/// A preset name, or `Z,ball_mm,pitch_mm[,contact_deg]`.
-pub fn parse_geometry(text: &str) -> Result<BearingGeometry, String> {
-    if !text.contains(',') {
-        return BearingGeometry::preset(text).map_err(|e| e.to_string());
-    }
-    let parts: Vec<&str> = text.split(',').map(str::trim).collect();
-    if !(3..=4).contains(&parts.len()) {
-        return Err("expected a preset name or Z,ball_mm,pitch_mm[,contact_deg]".into());
-    }
-    let number = |i: usize| parts[i].parse::<f64>().map_err(|_| format!("'{}' is not a number", parts[i]));
-    let z: u32 = parts[0].parse().map_err(|_| format!("rolling elements '{}' is not a whole number", parts[0]))?;
-    let contact_deg = if parts.len() == 4 { number(3)? } else { 0.0 };
-    BearingGeometry::new(z, number(1)? * 1e-3, number(2)? * 1e-3, contact_deg.to_radians()).map_err(|e| e.to_string())
 }
 
 struct Row<'a> {
@@ -837,9 +822,6 @@ mod tests {
 
     #[test]
     fn geometry_text_parses_presets_numbers_and_cwru_free_text() {
-        assert_eq!(parse_geometry("6205-cwru-de").unwrap(), BearingGeometry::preset("6205-cwru-de").unwrap());
-        assert!(parse_geometry("9,7.94,39.04").is_ok());
-        assert!(parse_geometry("9,x,39").unwrap_err().contains("'x'"));
         let manifest =
             Manifest { path: "m.csv".into(), root: ".".into(), extra_columns: vec!["bearing".into()], entries: vec![] };
         let mut entry = ManifestEntry::new("f.mat", FaultLabel::Healthy, "g");
