@@ -12,7 +12,7 @@ use std::collections::BTreeMap;
 use serde::Serialize;
 
 use crate::bearing::CharacteristicOrders;
-use crate::classifier::ClassifierError;
+use crate::classifier::{ClassifierError, Diagnosis};
 use crate::domain::{FaultLabel, SampleRate, ShaftSpeed};
 use crate::dsp::{DspError, EnvelopeWorkspace};
 use crate::features::{Encoder, FeatureError};
@@ -237,11 +237,12 @@ pub fn diagnose(
         for (m, v) in mean_scores.iter_mut().zip(&p) {
             *m += v / ranges.len() as f64;
         }
+        let window = Diagnosis::from_probabilities(&classes, &p);
         windows.push(WindowDiagnosis {
             index,
             start_s: range.start as f64 / fs,
-            label: argmax_label(&classes, &p),
-            scores: classes.iter().copied().zip(p.iter().copied()).collect(),
+            label: window.label,
+            scores: window.scores,
         });
         if options.include_evidence {
             if spectrum_sum.is_empty() {
@@ -270,9 +271,10 @@ pub fn diagnose(
         let (orders, amplitude) = reduce_peaks(&spectrum_sum[..upto], order_step, MAX_EVIDENCE_POINTS);
         Evidence { orders, amplitude, centre_orders, features: features_sum }
     });
+    let record = Diagnosis::from_probabilities(&classes, &mean_scores);
     Ok(RecordDiagnosis {
-        label: argmax_label(&classes, &mean_scores),
-        scores: classes.iter().copied().zip(mean_scores.iter().copied()).collect(),
+        label: record.label,
+        scores: record.scores,
         sample_rate_hz: fs,
         shaft_speed_rpm: shaft.rpm(),
         duration_s: samples.len() as f64 / fs,
@@ -312,17 +314,6 @@ fn encoder_reach(encoder: &Encoder, window_s: f64, fs: f64, shaft: ShaftSpeed) -
     let window_len = (window_s * fs).round().max(2.0);
     let order_step = fs / window_len / shaft.hz();
     encoder.highest_order(order_step).map_err(|source| DiagnosisError::Features { source })
-}
-
-/// The first class of highest probability.
-fn argmax_label(classes: &[FaultLabel], p: &[f64]) -> FaultLabel {
-    let mut best = 0;
-    for i in 1..p.len().min(classes.len()) {
-        if p[i] > p[best] {
-            best = i;
-        }
-    }
-    classes[best]
 }
 
 /// Warn when the record's speed or rate lies outside what the model was trained on (10 % margin on speed).

@@ -21,7 +21,8 @@ pub struct Diagnosis {
 }
 
 impl Diagnosis {
-    fn from_probabilities(classes: &[FaultLabel], p: &[f64]) -> Self {
+    /// The answer for class probabilities `p` in `classes` order: the first class of highest probability.
+    pub fn from_probabilities(classes: &[FaultLabel], p: &[f64]) -> Self {
         let mut best = 0;
         for i in 1..p.len() {
             if p[i] > p[best] {
