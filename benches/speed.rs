@@ -12,8 +12,8 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use spall::diagnosis::{diagnose, DiagnoseOptions};
 use spall::domain::{SampleRate, ShaftSpeed};
-use spall::dsp::speed::{estimate_shaft_speed, estimate_shaft_speed_from_rfft, SpeedEstimatorValidParams, SpeedPrior};
 use spall::dsp::FftPlanCache;
+use spall::dsp::{estimate_shaft_speed, estimate_shaft_speed_from_rfft, SpeedEstimatorValidParams, SpeedPrior};
 
 const FS_HZ: f64 = 12_000.0;
 const RPM: f64 = 1772.0;
@@ -41,7 +41,7 @@ fn benches(c: &mut Criterion) {
     let rate = SampleRate::new(FS_HZ).unwrap();
     let shaft = ShaftSpeed::from_rpm(RPM).unwrap();
     let model = spall::model_file::load(std::path::Path::new("models/default.spall")).unwrap();
-    let range = model.metadata.training.shaft_speed_rpm_range;
+    let range = model.metadata.training.shaft_speed_rpm_range.rpm();
     // The prior diagnosis would use: the model's training range widened by 10 %.
     let prior = SpeedPrior::from_rpm(range[0], range[1]).unwrap().widened(0.10).unwrap();
     let params = SpeedEstimatorValidParams::default();

@@ -16,6 +16,9 @@
 //!                               domain, bearing (newtypes parsed at the boundary)
 //! ```
 //!
+//! [`plot`] (over `features`, `dsp`, `bearing`) and [`severity`] (over `dsp`) are pure leaves that `cli` and `http`
+//! draw on.
+//!
 //! Numerical modules are pure and synchronous; only [`http`], [`jobs`] and [`model_store`] touch threads or async,
 //! and CPU work runs on a rayon pool or the job workers, never on the runtime's threads.
 //!
@@ -31,10 +34,23 @@
 //! - [`training`]: windows, leave-one-group-out CV, Bayesian optimisation (GP + gp_hedge), search, evaluation;
 //!   `training::run` goes from manifests to a model file and from a model and manifests to scores.
 //! - [`diagnosis`]: one record through a model: windows, per-window and record scores, warnings, evidence.
-//! - [`model_store`]: the loaded models, validated uploads and atomic swaps.
-//! - [`jobs`]: background jobs on a bounded worker pool with records that survive a restart.
-//! - [`http`]: the axum service.
+//! - [`machine`]: a machine as a plant engineer describes it (bearing, operating speeds, sample rate, classes, sensor
+//!   mounting, rig), one type for the CLI, the service and model metadata.
+//! - [`persist`]: the one atomic file writer (temporary file, fsync, rename, fsync of the folder), timestamps, and
+//!   the clean-up of a killed writer's leftovers; a leaf used by `model_file`, `dataset`, `model_store` and `jobs`.
+//! - [`plot`]: SVG pictures of the evidence: the envelope spectrum in orders with the bearing's lines marked and
+//!   labelled, the confusion matrix.
+//! - [`severity`]: velocity r.m.s. in 10-1000 Hz by frequency-domain integration, peak and r.m.s. acceleration,
+//!   the ISO 20816-3 zone of a machine group.
+//! - [`model_store`]: the loaded models, validated uploads, atomic swaps, and polling of a shared models folder.
+//! - [`jobs`]: background jobs, generic over their kind, on a bounded worker pool and one CPU pool, with records
+//!   that survive a restart; `jobs::training_set` is the kind that uses `dataset`, `training` and `model_store`.
+//! - [`http`]: the axum service over hyper's server (timeouts, a connection bound, graceful shutdown).
 //! - [`cli`]: the `spall` command line, a thin layer over the modules above.
+
+// Outside tests, no unwrap and no silently truncating cast: each intended cast carries an allow with its reason.
+#![warn(clippy::unwrap_used, clippy::cast_possible_truncation)]
+#![cfg_attr(test, allow(clippy::unwrap_used, clippy::cast_possible_truncation))]
 
 pub mod bearing;
 pub mod classifier;
@@ -47,7 +63,11 @@ pub mod features;
 pub mod formats;
 pub mod http;
 pub mod jobs;
+pub mod machine;
 pub mod model_file;
 pub mod model_store;
+pub mod persist;
+pub mod plot;
+pub mod severity;
 pub mod simulation;
 pub mod training;

@@ -10,11 +10,11 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
 use spall::domain::{SampleRate, ShaftSpeed};
-use spall::dsp::speed::{
+use spall::dsp::FftPlanCache;
+use spall::dsp::{
     estimate_shaft_speed, estimate_shaft_speed_from_rfft, estimate_speed_drift, SpeedError, SpeedEstimate,
     SpeedEstimatorParams, SpeedEstimatorValidParams, SpeedPrior,
 };
-use spall::dsp::FftPlanCache;
 
 const FS_HZ: f64 = 12_000.0;
 

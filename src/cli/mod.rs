@@ -16,12 +16,12 @@ use anyhow::Context;
 use clap::{Parser, Subcommand};
 use serde::Serialize;
 
-use crate::bearing::{BearingGeometry, CharacteristicOrders};
+use crate::bearing::{BearingGeometry, BearingTable, CharacteristicOrders};
 use crate::dataset::{DatasetSpec, GenerateOptions, HealthySource, Shard};
 use crate::diagnosis::{diagnose, DiagnoseOptions};
 use crate::domain::ShaftSpeed;
 use crate::dsp::{envelope_spectrum, BandSelection};
-use crate::features::EncoderParams;
+use crate::features::{BandParams, CharacteristicLine};
 use crate::http::ServiceConfig;
 
 pub use signal::{InputArgs, LoadedSignal};
@@ -77,9 +77,19 @@ pub struct EnvelopeArgs {
     /// Demodulation band: `auto` (fast kurtogram) or `LOW:HIGH` in Hz; the whole band when absent.
     #[arg(long)]
     pub band: Option<String>,
-    /// Write the CSV here instead of stdout.
+    /// Write the CSV here instead of stdout (with --plot, the CSV is written only when --out is given).
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// Draw the spectrum in shaft orders as an SVG picture here, with the bearing's lines when --geometry is given.
+    #[arg(long)]
+    pub plot: Option<PathBuf>,
+    /// Bearing whose lines the picture marks: a preset (6203, 6203-cwru-fe, 6205-cwru-de) or
+    /// `Z,ball_mm,pitch_mm[,contact_deg]`.
+    #[arg(long)]
+    pub geometry: Option<String>,
+    /// Highest order the picture draws (default: as far as the line evidence reads, else 20).
+    #[arg(long = "max-order")]
+    pub max_order: Option<f64>,
 }
 
 #[derive(Debug, clap::Args)]
@@ -194,8 +204,10 @@ pub struct DatasetArgs {
     /// Worker threads (default: one per core).
     #[arg(long, default_value_t = 0)]
     pub threads: usize,
-    /// Replace the spec's healthy sources with this recording (`FILE[:CHANNEL]`, rate and rpm from the file or from
-    /// --healthy-rpm / --healthy-sample-rate-hz).
+    /// The real healthy recording to mix in and cut the healthy class from, `FILE[:CHANNEL]` (the cwru-de preset
+    /// needs one). It replaces the spec's healthy sources; its rate and speed come from --healthy-sample-rate-hz /
+    /// --healthy-rpm, else from the file, else from the spec's first healthy source, whose part of the record (the
+    /// first half, say) is kept.
     #[arg(long)]
     pub healthy: Option<String>,
     #[arg(long = "healthy-rpm")]
@@ -236,7 +248,7 @@ pub fn run(cli: Cli, out: &mut dyn Write) -> anyhow::Result<()> {
     }
 }
 
-/// A preset name, or the numbers `Z,ball_mm,pitch_mm[,contact_deg]`.
+/// A preset name, or the numbers `Z,ball_mm,pitch_mm[,contact_deg]` (the text form of [`crate::bearing::BearingSpec`]).
 pub fn parse_geometry(text: &str) -> anyhow::Result<BearingGeometry> {
     Ok(BearingGeometry::parse(text)?)
 }
@@ -259,7 +271,8 @@ pub fn parse_band(text: Option<&str>) -> anyhow::Result<BandSelection> {
 
 #[derive(Debug, Serialize)]
 struct BearingReport {
-    geometry: BearingGeometry,
+    /// In mm and degrees, the units the bearing was written in.
+    geometry: BearingTable,
     preset: Option<&'static str>,
     shaft_speed_rpm: f64,
     shaft_hz: f64,
@@ -271,7 +284,7 @@ fn bearing(args: &BearingArgs, out: &mut dyn Write) -> anyhow::Result<()> {
     let geometry = parse_geometry(&args.geometry)?;
     let speed = ShaftSpeed::from_rpm(args.rpm).context("--rpm")?;
     let report = BearingReport {
-        geometry,
+        geometry: BearingTable::from(geometry),
         preset: geometry.preset_name(),
         shaft_speed_rpm: speed.rpm(),
         shaft_hz: speed.hz(),
@@ -291,6 +304,13 @@ fn envelope(args: &EnvelopeArgs, out: &mut dyn Write) -> anyhow::Result<()> {
     if let Some(b) = spectrum.band {
         eprintln!("demodulation band: centre {:.1} Hz, bandwidth {:.1} Hz", b.centre_hz, b.bandwidth_hz);
     }
+    if let Some(path) = &args.plot {
+        let svg = envelope_picture(args, &signal, &spectrum).context("--plot")?;
+        std::fs::write(path, svg).with_context(|| format!("writing {}", path.display()))?;
+        if args.out.is_none() {
+            return Ok(());
+        }
+    }
     let mut text = String::with_capacity(spectrum.amplitude.len() * 64);
     text.push_str("frequency_hz,order,amplitude,normalised_amplitude\n");
     for (i, (a, n)) in spectrum.amplitude.iter().zip(&spectrum.normalised).enumerate() {
@@ -304,6 +324,52 @@ fn envelope(args: &EnvelopeArgs, out: &mut dyn Write) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// The envelope spectrum as a picture: the bearing's lines (with --geometry) marked with the peak-to-background the
+/// diagnosis' line evidence reads (harmonics 1-3, as many as the record reaches).
+fn envelope_picture(
+    args: &EnvelopeArgs,
+    signal: &LoadedSignal,
+    spectrum: &crate::dsp::EnvelopeSpectrum,
+) -> anyhow::Result<String> {
+    use crate::diagnosis::{EVIDENCE_BACKGROUND_ORDERS, EVIDENCE_TOLERANCE};
+    use crate::plot::{Caption, EnvelopePicture, MarkedLines};
+    let geometry = args.geometry.as_deref().map(parse_geometry).transpose().context("--geometry")?;
+    let orders = geometry.map(|g| g.characteristic_orders());
+    let encoder = orders.and_then(|o| {
+        crate::features::LineValidParams::reaching(o, spectrum, EVIDENCE_TOLERANCE, EVIDENCE_BACKGROUND_ORDERS, 3)
+    });
+    let lines = match (&encoder, orders) {
+        (Some(encoder), _) => MarkedLines::Encoder(encoder),
+        (None, Some(orders)) => MarkedLines::Orders(orders),
+        (None, None) => MarkedLines::None,
+    };
+    let title = args.file.file_name().map_or_else(|| args.file.display().to_string(), |n| n.to_string_lossy().into());
+    let mut notes = vec![format!(
+        "{} samples at {} Hz ({:.2} s), {:.1} rpm; the whole record, no model (spall diagnose gives the verdict)",
+        signal.samples.len(),
+        signal.sample_rate.hz(),
+        signal.samples.len() as f64 / signal.sample_rate.hz(),
+        signal.shaft.rpm()
+    )];
+    if let Some(encoder) = &encoder {
+        notes.push(format!(
+            "bearing {}: each label's ratio is the peak within {} % of its order over the median of {} order either side",
+            args.geometry.as_deref().unwrap_or_default(),
+            100.0 * encoder.params().tolerance,
+            encoder.params().background_orders
+        ));
+    }
+    let picture = EnvelopePicture {
+        title: &title,
+        spectrum,
+        sample_rate_hz: signal.sample_rate.hz(),
+        lines,
+        max_order: args.max_order,
+        caption: Caption { verdict: None, scores: Vec::new(), notes },
+    };
+    Ok(picture.render()?)
+}
+
 #[derive(Debug, Serialize)]
 struct FeaturesReport {
     centre_orders: Vec<f64>,
@@ -311,7 +377,7 @@ struct FeaturesReport {
 }
 
 fn features(args: &FeaturesArgs, out: &mut dyn Write) -> anyhow::Result<()> {
-    let encoder = EncoderParams::new(args.span, args.n_features, args.overlap).check()?;
+    let encoder = BandParams::new(args.span, args.n_features, args.overlap).check()?;
     let signal = LoadedSignal::load(&args.file, &args.input)?;
     let band = parse_band(args.band.as_deref())?;
     let spectrum = envelope_spectrum(&signal.samples, signal.sample_rate, signal.shaft, &band)
@@ -344,6 +410,8 @@ fn diagnose_files(args: &DiagnoseArgs, out: &mut dyn Write) -> anyhow::Result<()
         .par_iter()
         .map(|path| {
             let outcome = LoadedSignal::load(path, &args.input).and_then(|signal| {
+                let window_s = args.window_s.unwrap_or(model.metadata.training.window_s);
+                signal.operating_point.check_window(window_s).map_err(|e| signal::operating_point_error(path, e))?;
                 diagnose(&model, &signal.samples, signal.sample_rate, signal.shaft, options)
                     .map_err(anyhow::Error::from)
             });
@@ -372,11 +440,16 @@ fn diagnose_files(args: &DiagnoseArgs, out: &mut dyn Write) -> anyhow::Result<()
                     for c in &classes {
                         write!(out, " {:>10.3}", d.scores.get(c).copied().unwrap_or(0.0))?;
                     }
-                    let warnings: Vec<&str> = d.warnings.iter().map(|w| w.code).collect();
+                    let warnings: Vec<&str> = d.warnings.iter().map(|w| w.code.as_str()).collect();
                     let lines: Vec<String> = d
                         .lines
                         .iter()
-                        .filter(|l| matches!(l.line, "bpfo" | "bpfi" | "two_bsf"))
+                        .filter(|l| {
+                            matches!(
+                                l.line,
+                                CharacteristicLine::Bpfo | CharacteristicLine::Bpfi | CharacteristicLine::TwoBsf
+                            )
+                        })
                         .filter_map(|l| Some(format!("{} {:.1}", l.line, l.peak_to_background.first()?)))
                         .collect();
                     writeln!(out, "  {:>7}  {:<42}  {}", d.windows.len(), lines.join(" "), warnings.join(","))?;
@@ -394,10 +467,36 @@ fn diagnose_files(args: &DiagnoseArgs, out: &mut dyn Write) -> anyhow::Result<()
 }
 
 fn simulate(args: &SimulateArgs, out: &mut dyn Write) -> anyhow::Result<()> {
+    let started = std::time::Instant::now();
+    let simulation = simulation_params(args)?.check()?;
+    let mut rng = <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(args.seed);
+    let record = simulation.run(&mut rng)?;
+    let simulated_s = started.elapsed().as_secs_f64();
+    signal::write_signal(&args.out, &record.acceleration_m_s2, record.sample_rate)?;
+    #[derive(Serialize)]
+    struct Report<'a> {
+        out: String,
+        wall_time_s: f64,
+        real_time_factor: f64,
+        effective: &'a crate::simulation::EffectiveParams,
+    }
+    let report = Report {
+        out: args.out.display().to_string(),
+        wall_time_s: simulated_s,
+        real_time_factor: record.effective.duration_s / simulated_s,
+        effective: &record.effective,
+    };
+    serde_json::to_writer_pretty(&mut *out, &report)?;
+    writeln!(out)?;
+    Ok(())
+}
+
+/// The simulation `spall simulate` describes: a Paderborn condition or a speed and load, then the spall and the
+/// rest of the flags.
+fn simulation_params(args: &SimulateArgs) -> anyhow::Result<crate::simulation::SimulationParams> {
     use crate::simulation::{
         CageSlip, ContactLaw, DepthSpec, PaderbornCondition, SimulationParams, Spall, StaticLoadPath,
     };
-    let started = std::time::Instant::now();
     let mut params = match (args.condition, args.rpm, args.load_n) {
         (Some(c), _, _) => {
             let condition = PaderbornCondition::from_index(c)
@@ -427,41 +526,20 @@ fn simulate(args: &SimulateArgs, out: &mut dyn Write) -> anyhow::Result<()> {
         (None, None) => DepthSpec::Ratio(0.9),
     };
     let span_rad = args.span_deg.to_radians();
-    params = params.duration_s(args.duration_s).sample_rate_hz(args.sample_rate_hz);
-    if args.cage_slip {
-        params = params.cage_slip(Some(CageSlip::default()));
-    }
-    params = params.radial_clearance_m(args.radial_clearance_m);
+    params = params
+        .duration_s(args.duration_s)
+        .sample_rate_hz(args.sample_rate_hz)
+        .radial_clearance_m(args.radial_clearance_m)
+        .cage_slip(args.cage_slip.then(CageSlip::default));
     if args.load_through_bearing {
         params.rig.static_load_path = StaticLoadPath::ThroughBearing;
     }
-    params = match args.fault {
+    Ok(match args.fault {
         FaultArg::Healthy => params,
         FaultArg::Outer => params.spall(Spall::outer_race(span_rad, depth)),
         FaultArg::Inner => params.spall(Spall::inner_race(span_rad, depth)),
         FaultArg::Ball => params.spall(Spall::ball(span_rad, depth)),
-    };
-    let simulation = params.check()?;
-    let mut rng = <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(args.seed);
-    let record = simulation.run(&mut rng)?;
-    let simulated_s = started.elapsed().as_secs_f64();
-    signal::write_signal(&args.out, &record.acceleration_m_s2, record.sample_rate)?;
-    #[derive(Serialize)]
-    struct Report<'a> {
-        out: String,
-        wall_time_s: f64,
-        real_time_factor: f64,
-        effective: &'a crate::simulation::EffectiveParams,
-    }
-    let report = Report {
-        out: args.out.display().to_string(),
-        wall_time_s: simulated_s,
-        real_time_factor: record.effective.duration_s / simulated_s,
-        effective: &record.effective,
-    };
-    serde_json::to_writer_pretty(&mut *out, &report)?;
-    writeln!(out)?;
-    Ok(())
+    })
 }
 
 fn dataset(args: &DatasetArgs, out: &mut dyn Write) -> anyhow::Result<()> {
@@ -483,26 +561,27 @@ fn dataset(args: &DatasetArgs, out: &mut dyn Write) -> anyhow::Result<()> {
     if let Some(seed) = args.seed {
         spec.seed = seed;
     }
-    if let Some(healthy) = &args.healthy {
-        spec.healthy = vec![healthy_source(healthy, args.healthy_rpm, args.healthy_sample_rate_hz)?];
-    }
     let shard = match &args.shard {
         Some(text) => Shard::parse(text)?,
         None => Shard::WHOLE,
     };
+    match (&args.healthy, &args.preset, spec.healthy.first()) {
+        (Some(text), _, template) => spec.healthy = vec![healthy_source(args, text, template, &base_dir)?],
+        (None, Some(preset), Some(wanted)) => return Err(missing_healthy(preset, wanted)),
+        (None, _, _) => {}
+    }
     let options = GenerateOptions { base_dir, out_dir, shard, threads: args.threads };
     let cancel = AtomicBool::new(false);
     let progress = progress_printer("simulating");
-    let summary = crate::dataset::generate(&spec, &options, &progress, &cancel)?;
+    let summary = crate::dataset::generate(&spec.check()?, &options, &progress, &cancel)?;
     eprintln!();
     if summary.fault_records_without_loaded_balls > 0 {
-        let faults: u64 =
-            summary.per_label.iter().filter(|(label, _)| label.as_str() != "healthy").map(|(_, n)| n).sum();
         eprintln!(
             "spall: warning: {} of {} simulated fault records have no ball loaded at rest (radial clearance above the \
              static deflection): their spalls leave no trace. Use less clearance, more load, or \
              static_load_path = \"through_bearing\" in the spec's [rig] table",
-            summary.fault_records_without_loaded_balls, faults
+            summary.fault_records_without_loaded_balls,
+            summary.fault_records()
         );
     }
     serde_json::to_writer_pretty(&mut *out, &summary)?;
@@ -510,7 +589,26 @@ fn dataset(args: &DatasetArgs, out: &mut dyn Write) -> anyhow::Result<()> {
     Ok(())
 }
 
-fn healthy_source(text: &str, rpm: Option<f64>, sample_rate_hz: Option<f64>) -> anyhow::Result<HealthySource> {
+/// A preset's healthy table names the recording it was made for and the part of it used; the recording itself is
+/// not in the program, so the caller gives it.
+fn missing_healthy(preset: &str, wanted: &HealthySource) -> anyhow::Error {
+    let file = wanted.file.display();
+    let channel = wanted.channel.as_deref().unwrap_or("CHANNEL");
+    anyhow::anyhow!(
+        "preset {preset} mixes its simulated faults with a real healthy recording ({file}, channel {channel}): give \
+         it with --healthy FILE:CHANNEL, e.g. --healthy DIR/{file}:{channel} where DIR is the folder holding {file}"
+    )
+}
+
+/// The `--healthy FILE[:CHANNEL]` recording as a healthy source. What neither the flags nor the file state (the
+/// rate of a CWRU file, say) comes from `template`, the spec's own first healthy source, and so does the part of
+/// the record used.
+fn healthy_source(
+    args: &DatasetArgs,
+    text: &str,
+    template: Option<&HealthySource>,
+    base_dir: &Path,
+) -> anyhow::Result<HealthySource> {
     // `FILE:CHANNEL`, but a Windows drive letter or a path with ':' in a folder name is still a file.
     let (file, channel) = match text.rsplit_once(':') {
         Some((file, channel)) if !channel.contains('/') && Path::new(file).exists() => {
@@ -524,16 +622,28 @@ fn healthy_source(text: &str, rpm: Option<f64>, sample_rate_hz: Option<f64>) -> 
         &crate::formats::ReadOptions { channel: channel.clone(), ..Default::default() },
     )
     .with_context(|| format!("--healthy {text}"))?;
-    let rpm = rpm
+    let rpm = args
+        .healthy_rpm
         .or(recording.shaft_speed.map(ShaftSpeed::rpm))
+        .or(template.map(|t| t.rpm))
         .with_context(|| format!("--healthy {text}: the file states no shaft speed; give --healthy-rpm"))?;
-    let path = std::fs::canonicalize(&path).unwrap_or(path);
+    let sample_rate_hz = args
+        .healthy_sample_rate_hz
+        .or(recording.sample_rate.map(|r| r.hz()))
+        .or(template.and_then(|t| t.sample_rate_hz))
+        .with_context(|| format!("--healthy {text}: the file states no sample rate; give --healthy-sample-rate-hz"))?;
+    // The path is the caller's, from the working folder. A preset reads its paths from there too: keep it as
+    // written, so the manifest names it as given. A spec file's paths are read from its own folder.
+    let cwd = std::env::current_dir()?;
+    let file = if path.is_absolute() || base_dir == cwd || base_dir == Path::new(".") { path } else { cwd.join(path) };
     Ok(HealthySource {
-        file: path,
+        file,
         channel: Some(recording.channel),
-        sample_rate_hz: sample_rate_hz.or(recording.sample_rate.map(|r| r.hz())),
+        sample_rate_hz: Some(sample_rate_hz),
         rpm,
-        part: Default::default(),
+        part: template.map(|t| t.part).unwrap_or_default(),
+        start_s: template.and_then(|t| t.start_s),
+        end_s: template.and_then(|t| t.end_s),
     })
 }
 
@@ -548,7 +658,7 @@ pub fn progress_printer(what: &'static str) -> impl Fn(u64, u64) + Sync {
         let remaining = if done > 0 { elapsed / done as f64 * (total - done.min(total)) as f64 } else { 0.0 };
         if terminal {
             let width = 30usize;
-            let filled = (done as usize * width) / total as usize;
+            let filled = usize::try_from(done.min(total) * width as u64 / total).unwrap_or(width);
             eprint!(
                 "\r{what} [{}{}] {done}/{total}  {elapsed:.0} s elapsed, {remaining:.0} s left ",
                 "#".repeat(filled),

@@ -1,4 +1,4 @@
-//! `spall speed`: the shaft speed of a recording read from its spectrum ([`crate::dsp::speed`]), with its confidence
+//! `spall speed`: the shaft speed of a recording read from its spectrum ([`crate::dsp::estimate_shaft_speed`]), with its confidence
 //! and, for a record of at least two windows, the speed of each window and their drift.
 
 use std::io::Write;
@@ -8,7 +8,7 @@ use anyhow::Context;
 use serde::Serialize;
 
 use crate::domain::SampleRate;
-use crate::dsp::speed::{
+use crate::dsp::{
     estimate_speed_drift, SpeedDrift, SpeedEstimate, SpeedEstimatorParams, SpeedEstimatorValidParams, SpeedPrior,
 };
 use crate::formats::{read_recording, ReadOptions};

@@ -63,10 +63,18 @@
 use num_complex::Complex64;
 use serde::{Deserialize, Serialize};
 
-use super::envelope::{check_record, power_of_two_scale};
+use super::error::DspError;
 use super::plan::FftPlanCache;
-use super::DspError;
+use super::record::{check_record, power_of_two_scale};
 use crate::domain::{DomainError, SampleRate, ShaftSpeed};
+
+/// A whole, non-negative figure (a bin or sample position, a harmonic number, a count) as a `usize`. The cast
+/// saturates (negative and NaN to 0, too large to `usize::MAX`), and every index is clamped to its buffer by its
+/// caller, so no value can index out of range.
+#[allow(clippy::cast_possible_truncation, reason = "a saturating cast; callers clamp indices to their buffer")]
+fn to_index(position: f64) -> usize {
+    position as usize
+}
 
 /// Fewest unmasked harmonics a candidate's comb may have, and the fewest harmonics of the prior's high end that must
 /// lie below Nyquist.
@@ -493,7 +501,7 @@ impl WhitenedSpectrum {
     ) -> Result<Self, SpeedError> {
         let bin_hz = sample_rate.hz() / n as f64;
         // Two bins beyond f_max so a harmonic at f_max has neighbours to interpolate with.
-        let last = ((f_max / bin_hz).ceil() as usize + 2).min(n / 2);
+        let last = (to_index((f_max / bin_hz).ceil()) + 2).min(n / 2);
         // Only the bins read (and the one past them the window reaches) need be finite.
         let read = &rfft[..rfft.len().min(last + 2)];
         if let Some(bin) = read.iter().position(|b| !(b.re.is_finite() && b.im.is_finite())) {
@@ -535,14 +543,14 @@ impl WhitenedSpectrum {
     /// Whether the bin nearest `hz` is masked; `None` past the spectrum's last interpolable bin.
     fn masked_at(&self, hz: f64) -> Option<bool> {
         let position = hz / self.bin_hz;
-        (position < (self.len() - 1) as f64).then(|| self.masked[position.round() as usize])
+        (position < (self.len() - 1) as f64).then(|| self.masked[to_index(position.round())])
     }
 
     /// The strongest local maximum within `gate_hz` of `hz`, if it is unmasked, at least `detect_ln` above its
     /// background and not on the gate's edge; its frequency is refined by the Hann relation (module docs).
     fn peak_near(&self, hz: f64, gate_hz: f64, detect_ln: f64) -> Option<HarmonicPeak> {
-        let lo = ((hz - gate_hz) / self.bin_hz).floor().max(1.0) as usize;
-        let hi = (((hz + gate_hz) / self.bin_hz).ceil() as usize).min(self.len() - 2);
+        let lo = to_index(((hz - gate_hz) / self.bin_hz).floor().max(1.0));
+        let hi = to_index(((hz + gate_hz) / self.bin_hz).ceil()).min(self.len() - 2);
         let k = (lo..=hi).max_by(|&a, &b| self.power[a].total_cmp(&self.power[b]))?;
         let (left, centre, right) = (self.power[k - 1], self.power[k], self.power[k + 1]);
         if self.masked[k] || self.excess_ln[k] < detect_ln || left > centre || right > centre {
@@ -624,7 +632,7 @@ fn hann_powers(rfft: &[Complex64], n: usize, last: usize) -> Vec<f64> {
 /// Per bin, the median of its block of `block_bins` bins (at least [`MIN_BACKGROUND_BINS`]), linear between block
 /// centres and flat beyond the first and last centre.
 fn block_median_background(power: &[f64], block_bins: f64) -> Vec<f64> {
-    let block = (block_bins.round() as usize).max(MIN_BACKGROUND_BINS).min(power.len());
+    let block = to_index(block_bins.round()).max(MIN_BACKGROUND_BINS).min(power.len());
     let mut scratch = Vec::with_capacity(block);
     let (centres, medians): (Vec<f64>, Vec<f64>) = power
         .chunks(block)
@@ -639,10 +647,10 @@ fn block_median_background(power: &[f64], block_bins: f64) -> Vec<f64> {
         .unzip();
     // Flat before the first centre and after the last, a straight line between neighbouring centres.
     let mut background = Vec::with_capacity(power.len());
-    let first_interior = centres[0].ceil() as usize;
+    let first_interior = to_index(centres[0].ceil());
     background.resize(first_interior.min(power.len()), medians[0]);
     for (c, m) in centres.windows(2).zip(medians.windows(2)) {
-        let end = (c[1].ceil() as usize).min(power.len());
+        let end = to_index(c[1].ceil()).min(power.len());
         let slope = (m[1] - m[0]) / (c[1] - c[0]);
         background.extend((background.len()..end).map(|k| m[0] + (k as f64 - c[0]) * slope));
     }
@@ -659,8 +667,8 @@ fn mains_mask(len: usize, bin_hz: f64, mains_hz: &[f64]) -> Vec<bool> {
         let mut line_hz = mains;
         while line_hz - MAINS_GUARD_BINS * bin_hz < top_hz {
             let half_width = MAINS_GUARD_BINS * bin_hz + MAINS_DRIFT * line_hz;
-            let lo = ((line_hz - half_width) / bin_hz).floor().max(0.0) as usize;
-            let hi = (((line_hz + half_width) / bin_hz).ceil() as usize).min(len - 1);
+            let lo = to_index(((line_hz - half_width) / bin_hz).floor().max(0.0));
+            let hi = to_index(((line_hz + half_width) / bin_hz).ceil()).min(len - 1);
             masked[lo..=hi].iter_mut().for_each(|m| *m = true);
             line_hz += mains;
         }
@@ -728,7 +736,7 @@ impl Search<'_> {
                     break;
                 }
                 // Linear between bins; masked as the nearest bin is.
-                let k = position as usize;
+                let k = to_index(position);
                 let t = position - k as f64;
                 let unmasked = s.unmasked[k + usize::from(t >= 0.5)];
                 sums[i] += w * unmasked * (s.clipped[k] + t * (s.clipped[k + 1] - s.clipped[k]));
@@ -754,7 +762,7 @@ impl Search<'_> {
     /// The best local maxima of the search comb over the prior's grid.
     fn comb_maxima(&self) -> Vec<f64> {
         let (lo, hi) = (self.prior.low.hz(), self.prior.high.hz());
-        let points = (((hi - lo) / self.comb_resolution_hz()).ceil() as usize).clamp(2, MAX_SEARCH_POINTS);
+        let points = to_index(((hi - lo) / self.comb_resolution_hz()).ceil()).clamp(2, MAX_SEARCH_POINTS);
         let step = (hi - lo) / (points - 1) as f64;
         let scores = self.comb_scores(lo, step, points);
         let mut maxima: Vec<usize> = (0..points)
@@ -777,8 +785,8 @@ impl Search<'_> {
         let s = self.spectrum;
         let mut speeds = Vec::new();
         for h in 1..=3 {
-            let lo = ((h as f64 * self.prior.low.hz() / s.bin_hz).floor() as usize).max(1);
-            let hi = ((h as f64 * self.prior.high.hz() / s.bin_hz).ceil() as usize).min(s.len() - 2);
+            let lo = to_index((h as f64 * self.prior.low.hz() / s.bin_hz).floor()).max(1);
+            let hi = to_index((h as f64 * self.prior.high.hz() / s.bin_hz).ceil()).min(s.len() - 2);
             let mut peaks: Vec<usize> = (lo..=hi)
                 .filter(|&k| {
                     let m = &s.power;
@@ -936,7 +944,7 @@ fn fit_harmonics(peaks: &[(f64, HarmonicPeak)], f0: f64, inlier_hz: f64, availab
     let hz = least_squares(&set);
     let lines: Vec<ScoredLine> = set
         .iter()
-        .map(|(h, p)| ScoredLine { harmonic: *h as usize, hz: p.hz, share: p.strength / h / available })
+        .map(|(h, p)| ScoredLine { harmonic: to_index(*h), hz: p.hz, share: p.strength / h / available })
         .collect();
     let score = lines.iter().map(|line| line.share).sum::<f64>().clamp(0.0, 1.0);
     let uncertainty_hz = (set.len() >= 2).then(|| {
@@ -1002,7 +1010,7 @@ pub fn estimate_speed_drift(
     if !(window_s.is_finite() && window_s > 0.0) {
         return Err(SpeedError::DriftWindow { window_s });
     }
-    let window = (window_s * sample_rate.hz()).round() as usize;
+    let window = to_index((window_s * sample_rate.hz()).round());
     if window == 0 || samples.len() / window < 2 {
         return Ok(None);
     }

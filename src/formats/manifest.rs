@@ -14,6 +14,7 @@ use std::path::{Path, PathBuf};
 use sha2::{Digest, Sha256};
 
 use super::{read_recording, FormatError, ReadLimits, ReadOptions, Recording};
+use crate::bearing::BearingGeometry;
 use crate::domain::{FaultLabel, SampleRate, ShaftSpeed};
 
 /// The standard columns, in the order the writer puts them.
@@ -134,77 +135,41 @@ impl Manifest {
             Some(record) => record.map_err(csv_err)?,
             None => return Err(ManifestError::MissingColumn { manifest, column: COLUMNS[0] }),
         };
-        let header: Vec<String> = header.iter().map(str::to_string).collect();
-        for (i, column) in header.iter().enumerate() {
-            if header[..i].contains(column) {
-                return Err(ManifestError::DuplicateColumn { manifest, column: column.clone() });
-            }
-        }
-        let mut index = [0usize; 6];
-        for (slot, column) in index.iter_mut().zip(COLUMNS) {
-            *slot = header
-                .iter()
-                .position(|h| h == column)
-                .ok_or_else(|| ManifestError::MissingColumn { manifest: manifest.clone(), column })?;
-        }
-        let extra: Vec<usize> = (0..header.len()).filter(|i| !index.contains(i)).collect();
+        let layout = HeaderLayout::new(&manifest, header.iter().map(str::to_string).collect())?;
         let mut entries = Vec::new();
         for record in records {
             let record = record.map_err(csv_err)?;
-            let line = record.position().map_or(0, csv::Position::line);
-            if record.iter().all(str::is_empty) {
-                continue;
+            if !record.iter().all(str::is_empty) {
+                entries.push(layout.entry(&manifest, &record)?);
             }
-            if record.len() != header.len() {
-                return Err(ManifestError::FieldCount { manifest, line, fields: record.len(), expected: header.len() });
-            }
-            let field_err = |column: &str, value: &str, reason: String| ManifestError::Field {
-                manifest: manifest.clone(),
-                line,
-                column: column.to_string(),
-                value: value.to_string(),
-                reason,
-            };
-            let get = |k: usize| &record[index[k]];
-            let file = get(0);
-            if file.is_empty() {
-                return Err(field_err("file", file, "is empty".into()));
-            }
-            let label = get(1).parse::<FaultLabel>().map_err(|e| field_err("label", get(1), e.to_string()))?;
-            if get(2).is_empty() {
-                return Err(field_err("group", "", "is empty; every row names its physical bearing".into()));
-            }
-            let number = |k: usize| -> Result<Option<f64>, ManifestError> {
-                let text = get(k);
-                if text.is_empty() {
-                    return Ok(None);
-                }
-                text.parse::<f64>().map(Some).map_err(|_| field_err(COLUMNS[k], text, "is not a number".into()))
-            };
-            let shaft_speed = number(3)?
-                .map(|rpm| ShaftSpeed::from_rpm(rpm).map_err(|e| field_err("rpm", get(3), e.to_string())))
-                .transpose()?;
-            let sample_rate = number(4)?
-                .map(|hz| SampleRate::new(hz).map_err(|e| field_err("sample_rate_hz", get(4), e.to_string())))
-                .transpose()?;
-            let channel = Some(get(5)).filter(|c| !c.is_empty()).map(str::to_string);
-            entries.push(ManifestEntry {
-                line,
-                file: file.to_string(),
-                label,
-                group: get(2).to_string(),
-                shaft_speed,
-                sample_rate,
-                channel,
-                metadata: extra.iter().map(|&i| (header[i].clone(), record[i].to_string())).collect(),
-            });
         }
         Ok(Self {
             path: path.to_path_buf(),
             root: root.to_path_buf(),
-            extra_columns: extra.iter().map(|&i| header[i].clone()).collect(),
+            extra_columns: layout.extra.iter().map(|&i| layout.header[i].clone()).collect(),
             entries,
         })
+    }
+
+    /// The bearing a row states: its `geometry` column (a preset or `Z,ball_mm,pitch_mm[,contact_deg]`, see
+    /// [`BearingGeometry::parse`]), else its free-text `bearing` column when that names `Z=<n>`, `ball <d> mm` and
+    /// `pitch <d> mm` as CWRU's manifest does ([`BearingGeometry::from_description`]); `None` when it states none.
+    pub fn entry_bearing(&self, entry: &ManifestEntry) -> Result<Option<BearingGeometry>, ManifestError> {
+        let column = |name: &str| entry.metadata_value(name).map(str::trim).filter(|t| !t.is_empty());
+        let bad = |column: &str, value: &str, e: crate::bearing::BearingError| ManifestError::Field {
+            manifest: self.path.display().to_string(),
+            line: entry.line,
+            column: column.to_string(),
+            value: value.to_string(),
+            reason: e.to_string(),
+        };
+        if let Some(text) = column("geometry") {
+            return BearingGeometry::parse(text).map(Some).map_err(|e| bad("geometry", text, e));
+        }
+        match column("bearing") {
+            Some(text) => BearingGeometry::from_description(text).map_err(|e| bad("bearing", text, e)),
+            None => Ok(None),
+        }
     }
 
     /// Where an entry's file is.
@@ -315,6 +280,81 @@ impl Manifest {
     }
 }
 
+/// Where the standard columns are in a manifest's header, and which columns are extra.
+struct HeaderLayout {
+    header: Vec<String>,
+    /// Position of each of [`COLUMNS`].
+    standard: [usize; 6],
+    /// Positions of the other columns, in header order.
+    extra: Vec<usize>,
+}
+
+impl HeaderLayout {
+    fn new(manifest: &str, header: Vec<String>) -> Result<Self, ManifestError> {
+        for (i, column) in header.iter().enumerate() {
+            if header[..i].contains(column) {
+                return Err(ManifestError::DuplicateColumn { manifest: manifest.to_string(), column: column.clone() });
+            }
+        }
+        let mut standard = [0usize; 6];
+        for (slot, column) in standard.iter_mut().zip(COLUMNS) {
+            *slot = header
+                .iter()
+                .position(|h| h == column)
+                .ok_or_else(|| ManifestError::MissingColumn { manifest: manifest.to_string(), column })?;
+        }
+        let extra = (0..header.len()).filter(|i| !standard.contains(i)).collect();
+        Ok(Self { header, standard, extra })
+    }
+
+    /// One row as an entry, each field parsed and checked.
+    fn entry(&self, manifest: &str, record: &csv::StringRecord) -> Result<ManifestEntry, ManifestError> {
+        let line = record.position().map_or(0, csv::Position::line);
+        if record.len() != self.header.len() {
+            let (fields, expected) = (record.len(), self.header.len());
+            return Err(ManifestError::FieldCount { manifest: manifest.to_string(), line, fields, expected });
+        }
+        let field_err = |column: &str, value: &str, reason: String| ManifestError::Field {
+            manifest: manifest.to_string(),
+            line,
+            column: column.to_string(),
+            value: value.to_string(),
+            reason,
+        };
+        let get = |k: usize| &record[self.standard[k]];
+        if get(0).is_empty() {
+            return Err(field_err("file", get(0), "is empty".into()));
+        }
+        let label = get(1).parse::<FaultLabel>().map_err(|e| field_err("label", get(1), e.to_string()))?;
+        if get(2).is_empty() {
+            return Err(field_err("group", "", "is empty; every row names its physical bearing".into()));
+        }
+        let number = |k: usize| -> Result<Option<f64>, ManifestError> {
+            let text = get(k);
+            if text.is_empty() {
+                return Ok(None);
+            }
+            text.parse::<f64>().map(Some).map_err(|_| field_err(COLUMNS[k], text, "is not a number".into()))
+        };
+        let shaft_speed = number(3)?
+            .map(|rpm| ShaftSpeed::from_rpm(rpm).map_err(|e| field_err("rpm", get(3), e.to_string())))
+            .transpose()?;
+        let sample_rate = number(4)?
+            .map(|hz| SampleRate::new(hz).map_err(|e| field_err("sample_rate_hz", get(4), e.to_string())))
+            .transpose()?;
+        Ok(ManifestEntry {
+            line,
+            file: get(0).to_string(),
+            label,
+            group: get(2).to_string(),
+            shaft_speed,
+            sample_rate,
+            channel: Some(get(5)).filter(|c| !c.is_empty()).map(str::to_string),
+            metadata: self.extra.iter().map(|&i| (self.header[i].clone(), record[i].to_string())).collect(),
+        })
+    }
+}
+
 /// Speed is stored in rev/s, so 1797 rpm comes back as 1797.0000000000002; nine decimals of rpm undo that.
 fn rpm_text(rpm: f64) -> String {
     ((rpm * 1e9).round() / 1e9).to_string()
@@ -362,6 +402,41 @@ mod tests {
         let err = parse("file,label,rpm,sample_rate_hz,channel\n").unwrap_err();
         assert!(matches!(err, ManifestError::MissingColumn { column: "group", .. }), "{err}");
         assert!(err.to_string().starts_with("m.csv"), "{err}");
+    }
+
+    #[test]
+    fn rows_state_their_bearing_by_geometry_or_description() {
+        let m = parse(
+            "file,label,group,rpm,sample_rate_hz,channel,geometry,bearing\n\
+             a.mat,ball,g,1797,12000,,9,8,40,\n\
+             b.mat,ball,g,1797,12000,,,\"6205-2RS JEM SKF (Z=9, ball 7.94 mm, pitch 39.04 mm)\"\n\
+             c.mat,ball,g,1797,12000,,,\"6205-2RS JEM SKF\"\n\
+             d.mat,ball,g,1797,12000,,,\"(Z=9.5, ball 7.94 mm, pitch 39.04 mm)\"\n\
+             e.mat,ball,g,1797,12000,,9;8;40,\n",
+        );
+        let err = m.unwrap_err();
+        assert!(matches!(err, ManifestError::FieldCount { line: 2, .. }), "an unquoted comma splits the row: {err}");
+        let m = parse(
+            "file,label,group,rpm,sample_rate_hz,channel,geometry,bearing\n\
+             a.mat,ball,g,1797,12000,,\"9,8,40\",\n\
+             b.mat,ball,g,1797,12000,,,\"6205-2RS JEM SKF (Z=9, ball 7.94 mm, pitch 39.04 mm)\"\n\
+             c.mat,ball,g,1797,12000,,,6205-2RS JEM SKF\n\
+             d.mat,ball,g,1797,12000,,,\"(Z=9.5, ball 7.94 mm, pitch 39.04 mm)\"\n\
+             e.mat,ball,g,1797,12000,,9x,\n",
+        )
+        .unwrap();
+        let bearing = |i: usize| m.entry_bearing(&m.entries[i]);
+        assert_eq!(bearing(0).unwrap(), Some(BearingGeometry::from_mm(9, 8.0, 40.0, 0.0).unwrap()));
+        assert_eq!(bearing(1).unwrap(), Some(BearingGeometry::preset("6205-cwru-de").unwrap()));
+        assert_eq!(bearing(2).unwrap(), None);
+        for (i, column, says) in [(3, "bearing", "Z=9.5"), (4, "geometry", "unknown bearing preset '9x'")] {
+            let err = bearing(i).unwrap_err();
+            assert!(
+                matches!(&err, ManifestError::Field { column: c, line, .. } if c == column && *line == i as u64 + 2),
+                "{err}"
+            );
+            assert!(err.to_string().contains(says), "{err}");
+        }
     }
 
     #[test]
