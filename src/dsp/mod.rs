@@ -11,8 +11,8 @@
 //!
 //! ```text
 //!   envelope ──► band ──► kurtogram ──► analytic ──► plan ◄── resample
-//!      │                      │            │
-//!      └──────────────────────┴────────────┴──► record
+//!      │                      │            │          ▲
+//!      └──────────────────────┴────────────┴──► record ◄── speed
 //! ```
 //!
 //! - `plan`: the thread-safe FFT plan cache, one plan per length and direction shared by all threads;
@@ -23,7 +23,9 @@
 //! - `kurtogram`: Antoni's fast kurtogram, for automatic band selection;
 //! - `band`: [`BandSelection`] and the DFT bins a selection keeps;
 //! - `envelope`: the [`EnvelopeSpectrum`] of a record in the selected band;
-//! - `resample`: band-limited FFT resampling between any two rates ([`resample()`]).
+//! - `resample`: band-limited FFT resampling between any two rates ([`resample()`]);
+//! - `speed`: the shaft speed from the record's own spectrum, a harmonic comb searched within a prior range
+//!   ([`estimate_shaft_speed`]), and its drift over sub-windows ([`estimate_speed_drift`]).
 //!
 //! Nothing here is parallel or asynchronous: callers parallelise over records, each thread with its own
 //! [`EnvelopeWorkspace`].
@@ -36,6 +38,7 @@ mod kurtogram;
 mod plan;
 mod record;
 mod resample;
+mod speed;
 
 pub use analytic::{analytic_signal, envelope, with_thread_workspace, EnvelopeWorkspace, THREAD_WORKSPACE_MAX_SAMPLES};
 pub use band::{BandSelection, DemodulationBand};
@@ -47,3 +50,7 @@ pub use kurtogram::{
 pub use plan::{FftPlanCache, RealForward, RealInverse};
 pub use record::MIN_RECORD_SAMPLES;
 pub use resample::{is_faster, resample, resampled_len, ResampleError, MAX_RESAMPLED_SAMPLES};
+pub use speed::{
+    estimate_shaft_speed, estimate_shaft_speed_from_rfft, estimate_speed_drift, SpeedDrift, SpeedError, SpeedEstimate,
+    SpeedEstimatorParams, SpeedEstimatorValidParams, SpeedPrior, WindowSpeed,
+};
