@@ -7,7 +7,10 @@ mod exercise;
 
 use std::path::{Path, PathBuf};
 
-const TARGETS: [(&str, fn(&[u8])); 8] = [
+/// A fuzz target's entry point.
+type Target = fn(&[u8]);
+
+const TARGETS: [(&str, Target); 8] = [
     ("mat", exercise::mat),
     ("wav", exercise::wav),
     ("npy", exercise::npy),
