@@ -45,7 +45,10 @@ paths:
         model's training window); each window is diagnosed and the record's scores are the mean of the windows'.
         At most `SPALL_MAX_CONCURRENT_DIAGNOSES` diagnoses (records or batches) run at once; a request waits up to
         `SPALL_DIAGNOSIS_WAIT_S` for its turn before its body is read, then gets 503 with `Retry-After`. Samples must
-        be finite and at most 1e15 in magnitude.
+        be finite and at most 1e15 in magnitude. With `Accept: image/svg+xml` (named before any JSON type) the answer
+        is the picture of the evidence: the envelope spectrum in shaft orders up to the highest order the model reads
+        (the record's mean over windows, or window `window`'s), the demodulation band in the title, a marker at every
+        characteristic line labelled with its order and peak-to-background, and the label and scores in the caption.
       parameters:
         - $ref: '#/components/parameters/SampleRateQuery'
         - $ref: '#/components/parameters/ShaftSpeedRpmQuery'
@@ -53,6 +56,9 @@ paths:
         - $ref: '#/components/parameters/ModelQuery'
         - $ref: '#/components/parameters/WindowQuery'
         - $ref: '#/components/parameters/IncludeQuery'
+        - $ref: '#/components/parameters/EvidenceWindowQuery'
+        - $ref: '#/components/parameters/UnitsQuery'
+        - $ref: '#/components/parameters/IsoGroupQuery'
       requestBody:
         required: true
         content:
@@ -71,6 +77,10 @@ paths:
             application/json:
               schema:
                 $ref: '#/components/schemas/Diagnosis'
+            image/svg+xml:
+              schema:
+                type: string
+                description: A standalone SVG document (no script, no external font or image).
         '400': { $ref: '#/components/responses/BadRequest' }
         '404': { $ref: '#/components/responses/NotFound' }
         '408': { $ref: '#/components/responses/Timeout' }
@@ -92,6 +102,9 @@ paths:
         the whole `SPALL_UPLOAD_SPACE_BYTES` is 413; one that does not fit in what other uploads leave free is 503.
       parameters:
         - $ref: '#/components/parameters/IncludeQuery'
+        - $ref: '#/components/parameters/EvidenceWindowQuery'
+        - $ref: '#/components/parameters/UnitsQuery'
+        - $ref: '#/components/parameters/IsoGroupQuery'
       requestBody:
         required: true
         content:
@@ -429,10 +442,43 @@ components:
       name: include
       in: query
       required: false
-      description: '`spectrum` adds the envelope spectrum (reduced to at most 4096 points) and the encoded features.'
+      description: >-
+        `spectrum` adds the evidence: the envelope spectrum (reduced to at most 4096 points), the encoded features and
+        every line feature with its peak-to-background. `plot` adds `plot`, the picture of that evidence as an SVG
+        document in a string (per file on the batch route), instead of the evidence's numbers.
       schema:
         type: string
-        enum: [spectrum]
+        enum: [spectrum, plot]
+    EvidenceWindowQuery:
+      name: window
+      in: query
+      required: false
+      description: >-
+        With `include` or an SVG answer: the evidence (and picture) of this window (0-based) instead of the mean over
+        the record's windows; a window past the record's last is 422.
+      schema:
+        type: integer
+        minimum: 0
+    UnitsQuery:
+      name: units
+      in: query
+      required: false
+      description: >-
+        The record's acceleration unit. With it the answer carries `severity` (velocity r.m.s. 10-1000 Hz, peak and
+        r.m.s. acceleration); without it there is none, and a `unit_not_stated` warning.
+      schema:
+        type: string
+        enum: [g, m_s2]
+    IsoGroupQuery:
+      name: iso_group
+      in: query
+      required: false
+      description: >-
+        ISO 20816-3 machine group, with `units`: the severity adds the zone (A-D) and the limits used. 1 = group 1
+        (300 kW-50 MW) rigid, 2 = group 1 flexible, 3 = group 2 (15-300 kW) rigid, 4 = group 2 flexible.
+      schema:
+        type: integer
+        enum: [1, 2, 3, 4]
     ModelId:
       name: id
       in: path
@@ -582,14 +628,20 @@ components:
         scores: { $ref: '#/components/schemas/Scores' }
     Evidence:
       type: object
-      required: [orders, amplitude, centre_orders, features]
+      required: [orders, amplitude, centre_orders, features, line_features]
       properties:
+        window:
+          type: integer
+          minimum: 0
+          description: The window this evidence is of (`window`); absent for the mean over every window.
         orders:
           type: array
           items: { type: number }
         amplitude:
           type: array
-          description: Normalised envelope amplitude (0..1) of the first window, reduced by taking the maximum per point.
+          description: >-
+            Normalised envelope amplitude (0..1), the mean over windows (or the window's), reduced by taking the maximum
+            per point.
           items: { type: number }
         centre_orders:
           type: array
@@ -597,6 +649,57 @@ components:
         features:
           type: array
           items: { type: number }
+        line_features:
+          type: array
+          description: >-
+            Every feature of the evidence's line encoder (harmonics 1-3 of each line, BPFI's sidebands one by one) with
+            its order and peak-to-background (same measure as `lines`): the picture's marker labels.
+          items:
+            type: object
+            required: [line, harmonic, sideband, order, peak_to_background]
+            properties:
+              line: { type: string, enum: [bpfo, bpfi, two_bsf, ftf, shaft_1x, shaft_2x] }
+              harmonic: { type: integer, minimum: 1 }
+              sideband: { type: string, enum: [none, lower, upper] }
+              order: { type: number }
+              peak_to_background: { type: number }
+        demodulation_bands:
+          type: array
+          description: The band each window was demodulated in, in window order; absent for the whole band.
+          items:
+            type: object
+            required: [centre_hz, bandwidth_hz]
+            properties:
+              centre_hz: { type: number }
+              bandwidth_hz: { type: number }
+    Severity:
+      type: object
+      description: >-
+        The record's vibration severity (`units` given), computed on the record as sent. Velocity by frequency-domain
+        integration of the Hann-windowed record (bins with band_hz[0] <= f <= band_hz[1]). ISO 20816-3's limits
+        apply to broadband velocity measured on the bearing housing at the conditions the standard states (`note`);
+        a record from elsewhere gives an indication, not an evaluation under the standard.
+      required: [velocity_rms_mm_s, band_hz, acceleration_rms, acceleration_peak, unit, note]
+      properties:
+        velocity_rms_mm_s: { type: number, description: Velocity r.m.s. in band_hz, mm/s. }
+        band_hz:
+          type: array
+          minItems: 2
+          maxItems: 2
+          items: { type: number }
+        acceleration_rms: { type: number, description: Acceleration r.m.s. (mean removed), in unit. }
+        acceleration_peak: { type: number, description: Largest absolute acceleration (mean removed), in unit. }
+        unit: { type: string, enum: [g, m_s2] }
+        zone: { type: string, enum: [A, B, C, D], description: ISO 20816-3 zone (with iso_group). }
+        zone_limits_mm_s:
+          type: array
+          description: The A/B, B/C and C/D boundaries the zone was read against, mm/s.
+          minItems: 3
+          maxItems: 3
+          items: { type: number }
+        iso_group: { type: integer, enum: [1, 2, 3, 4] }
+        iso_group_description: { type: string }
+        note: { type: string }
     Diagnosis:
       type: object
       required: [label, scores, model, sample_rate_hz, shaft_speed_rpm, duration_s, window_s, characteristic_frequencies, windows, warnings, lines]
@@ -634,6 +737,10 @@ components:
             evidence. Empty when the record's band reaches none of them.
           items: { $ref: '#/components/schemas/LineEvidence' }
         evidence: { $ref: '#/components/schemas/Evidence' }
+        severity: { $ref: '#/components/schemas/Severity' }
+        plot:
+          type: string
+          description: The picture of the evidence, a standalone SVG document (`include=plot`).
     LineEvidence:
       type: object
       required: [line, order, hz, peak_to_background]

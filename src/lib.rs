@@ -16,7 +16,7 @@
 //!                               domain, bearing (newtypes parsed at the boundary)
 //! ```
 //!
-//! [`plot`] (over `features`, `dsp`, `bearing`) and [`severity`] (over `dsp`) are pure leaves that `cli` and `http`
+//! [`plot`] (over `diagnosis`, `features`, `dsp`, `bearing`) and [`severity`] (over `dsp`) are pure leaves that `cli` and `http`
 //! draw on.
 //!
 //! Numerical modules are pure and synchronous; only [`http`], [`jobs`] and [`model_store`] touch threads or async,

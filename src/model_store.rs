@@ -379,8 +379,7 @@ pub fn reference_signal(model: &ModelFile) -> Result<(Vec<f64>, SampleRate, Shaf
 
 fn check_on_reference_signal(model: &ModelFile) -> Result<(), String> {
     let (samples, rate, shaft) = reference_signal(model)?;
-    let answer = diagnose(model, &samples, rate, shaft, DiagnoseOptions { window_s: None, include_evidence: false })
-        .map_err(|e| e.to_string())?;
+    let answer = diagnose(model, &samples, rate, shaft, DiagnoseOptions::default()).map_err(|e| e.to_string())?;
     let total: f64 = answer.scores.values().sum();
     if !answer.scores.values().all(|p| p.is_finite() && (0.0..=1.0 + 1e-9).contains(p)) || (total - 1.0).abs() > 1e-6 {
         return Err(format!("its scores {:?} are not probabilities summing to 1", answer.scores));

@@ -239,6 +239,34 @@ pub struct Severity {
     pub note: &'static str,
 }
 
+/// What a record's severity is computed with: its acceleration unit and the machine's ISO group, gathered in one
+/// place from wherever a caller states them (a request's `units` and `iso_group`, the CLI's `--units` and
+/// `--iso-group`, a machine's `sensor_unit` and `iso_group`). [`SeverityInputs::or`] fills what one source leaves
+/// out from the next, so a new source is one more `.or(...)`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct SeverityInputs {
+    pub unit: Option<AccelerationUnit>,
+    pub iso_group: Option<IsoGroup>,
+}
+
+impl SeverityInputs {
+    pub fn new(unit: Option<AccelerationUnit>, iso_group: Option<IsoGroup>) -> Self {
+        Self { unit, iso_group }
+    }
+
+    /// These values, and where they state none, those of `fallback` (a request's before its machine's).
+    pub fn or(self, fallback: SeverityInputs) -> Self {
+        Self { unit: self.unit.or(fallback.unit), iso_group: self.iso_group.or(fallback.iso_group) }
+    }
+
+    /// The settings to compute severity with (the ISO band), `None` without a unit: a record in unknown units has
+    /// no velocity.
+    pub fn analysis(self) -> Option<SeverityAnalysis> {
+        // The ISO band is a valid band: no check can fail.
+        self.unit.map(|unit| SeverityAnalysis { params: SeverityParams::new(unit).iso_group(self.iso_group) })
+    }
+}
+
 /// Unchecked severity settings.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SeverityParams {

@@ -23,7 +23,7 @@ fn a_format_2_line_model_as_shipped_loads_reads_its_shaft_lines_and_diagnoses() 
     let samples = &recording.samples[..12_000];
     let rate = SampleRate::new(12_000.0).unwrap();
     let shaft = ShaftSpeed::from_rpm(1796.0).unwrap();
-    let options = spall::diagnosis::DiagnoseOptions { window_s: None, include_evidence: false };
+    let options = spall::diagnosis::DiagnoseOptions::default();
     let answer = spall::diagnosis::diagnose(&model, samples, rate, shaft, options).unwrap();
     assert_eq!(answer.label, spall::domain::FaultLabel::OuterRace, "{answer:?}");
 }

@@ -17,11 +17,12 @@ use serde::Serialize;
 
 use crate::bearing::{BearingGeometry, BearingTable, CharacteristicOrders};
 use crate::dataset::{DatasetSpec, GenerateOptions, HealthySource, Shard};
-use crate::diagnosis::{diagnose, DiagnoseOptions};
-use crate::domain::ShaftSpeed;
+use crate::diagnosis::{diagnose, DiagnoseOptions, EvidenceScope, RecordDiagnosis};
+use crate::domain::{FaultLabel, ShaftSpeed};
 use crate::dsp::{envelope_spectrum, BandSelection};
 use crate::features::{BandParams, CharacteristicLine};
 use crate::http::ServiceConfig;
+use crate::severity::SeverityInputs;
 
 pub use signal::{InputArgs, LoadedSignal};
 
@@ -124,6 +125,21 @@ pub struct DiagnoseArgs {
     /// Print JSON (one array of results) instead of a table.
     #[arg(long)]
     pub json: bool,
+    /// Draw each file's evidence spectrum with its lines marked: with one file, the SVG written here; with several,
+    /// a folder (created if missing) that gets one `<file stem>.svg` per file.
+    #[arg(long)]
+    pub plot: Option<PathBuf>,
+    /// With --plot, draw this window's spectrum instead of the mean over the record's windows.
+    #[arg(long = "plot-window", requires = "plot")]
+    pub plot_window: Option<usize>,
+    /// The recordings' acceleration unit, g or m_s2: with it, the severity (velocity r.m.s. 10-1000 Hz, peak and
+    /// r.m.s. acceleration); without it, none, and a warning.
+    #[arg(long)]
+    pub units: Option<crate::severity::AccelerationUnit>,
+    /// ISO 20816-3 machine group, 1-4 (1: group 1 rigid, 2: group 1 flexible, 3: group 2 rigid, 4: group 2
+    /// flexible): with --units, the evaluation zone A-D and its limits.
+    #[arg(long = "iso-group")]
+    pub iso_group: Option<crate::severity::IsoGroup>,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -400,7 +416,12 @@ fn diagnose_files(args: &DiagnoseArgs, out: &mut dyn Write) -> anyhow::Result<()
     use rayon::prelude::*;
     let model =
         crate::model_file::load(&args.model).with_context(|| format!("loading model {}", args.model.display()))?;
-    let options = DiagnoseOptions { window_s: args.window_s, include_evidence: false };
+    let plots = PlotTargets::new(args)?;
+    let options = DiagnoseOptions {
+        window_s: args.window_s,
+        evidence: plots.as_ref().map(|_| args.plot_window.map_or(EvidenceScope::Mean, EvidenceScope::Window)),
+        severity: SeverityInputs::new(args.units, args.iso_group),
+    };
     let results: Vec<FileDiagnosis> = args
         .files
         .par_iter()
@@ -408,8 +429,11 @@ fn diagnose_files(args: &DiagnoseArgs, out: &mut dyn Write) -> anyhow::Result<()
             let outcome = LoadedSignal::load(path, &args.input).and_then(|signal| {
                 let window_s = args.window_s.unwrap_or(model.metadata.training.window_s);
                 signal.operating_point.check_window(window_s).map_err(|e| signal::operating_point_error(path, e))?;
-                diagnose(&model, &signal.samples, signal.sample_rate, signal.shaft, options)
-                    .map_err(anyhow::Error::from)
+                let diagnosis = diagnose(&model, &signal.samples, signal.sample_rate, signal.shaft, options)?;
+                match &plots {
+                    Some(targets) => targets.write(path, diagnosis),
+                    None => Ok(diagnosis),
+                }
             });
             match outcome {
                 Ok(d) => FileDiagnosis { file: path.display().to_string(), diagnosis: Some(d), error: None },
@@ -423,17 +447,75 @@ fn diagnose_files(args: &DiagnoseArgs, out: &mut dyn Write) -> anyhow::Result<()
         serde_json::to_writer_pretty(&mut *out, &results)?;
         writeln!(out)?;
     } else {
-        let classes = model.pipeline.classes().to_vec();
+        write_diagnosis_table(model.pipeline.classes(), &results, out)?;
+    }
+    let failed = results.iter().filter(|r| r.error.is_some()).count();
+    if failed > 0 {
+        anyhow::bail!("{failed} of {} files could not be diagnosed (see above)", results.len());
+    }
+    Ok(())
+}
+
+/// Where `spall diagnose --plot` writes each file's picture.
+#[derive(Debug)]
+enum PlotTargets {
+    /// One file: its picture goes here.
+    File(PathBuf),
+    /// Several files: one `<stem>.svg` each in this folder.
+    Folder(PathBuf),
+}
+
+impl PlotTargets {
+    fn new(args: &DiagnoseArgs) -> anyhow::Result<Option<Self>> {
+        let Some(path) = &args.plot else { return Ok(None) };
+        if args.files.len() == 1 {
+            return Ok(Some(Self::File(path.clone())));
+        }
+        let mut stems = std::collections::BTreeSet::new();
+        for file in &args.files {
+            let stem = file.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+            if !stems.insert(stem.clone()) {
+                anyhow::bail!(
+                    "--plot {}: two files are named {stem}; their pictures would overwrite each other (diagnose \
+                     them separately)",
+                    path.display()
+                );
+            }
+        }
+        std::fs::create_dir_all(path).with_context(|| format!("--plot: creating folder {}", path.display()))?;
+        Ok(Some(Self::Folder(path.clone())))
+    }
+
+    /// Draw `diagnosis` of `file` and write it; the answer goes on without its evidence spectrum (the picture
+    /// shows it), as the table and JSON did before.
+    fn write(&self, file: &Path, mut diagnosis: RecordDiagnosis) -> anyhow::Result<RecordDiagnosis> {
+        let name = file.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+        let target = match self {
+            Self::File(path) => path.clone(),
+            Self::Folder(folder) => {
+                folder.join(format!("{}.svg", file.file_stem().map(|s| s.to_string_lossy()).unwrap_or_default()))
+            }
+        };
+        let svg = crate::plot::diagnosis_svg(&name, &diagnosis).with_context(|| format!("--plot of {name}"))?;
+        std::fs::write(&target, svg).with_context(|| format!("writing {}", target.display()))?;
+        diagnosis.evidence = None;
+        Ok(diagnosis)
+    }
+}
+
+/// The `spall diagnose` table: per file its label, scores, windows, fault lines, severity and warnings.
+fn write_diagnosis_table(classes: &[FaultLabel], results: &[FileDiagnosis], out: &mut dyn Write) -> anyhow::Result<()> {
+    {
         write!(out, "{:<48} {:<11}", "file", "label")?;
-        for c in &classes {
+        for c in classes {
             write!(out, " {:>10}", c.as_str())?;
         }
-        writeln!(out, "  windows  fault lines (x background, 1st harmonic)  warnings")?;
-        for r in &results {
+        writeln!(out, "  windows  fault lines (x background, 1st harmonic)  severity  warnings")?;
+        for r in results {
             match (&r.diagnosis, &r.error) {
                 (Some(d), _) => {
                     write!(out, "{:<48} {:<11}", r.file, d.label.as_str())?;
-                    for c in &classes {
+                    for c in classes {
                         write!(out, " {:>10.3}", d.scores.get(c).copied().unwrap_or(0.0))?;
                     }
                     let warnings: Vec<&str> = d.warnings.iter().map(|w| w.code.as_str()).collect();
@@ -448,16 +530,20 @@ fn diagnose_files(args: &DiagnoseArgs, out: &mut dyn Write) -> anyhow::Result<()
                         })
                         .filter_map(|l| Some(format!("{} {:.1}", l.line, l.peak_to_background.first()?)))
                         .collect();
-                    writeln!(out, "  {:>7}  {:<42}  {}", d.windows.len(), lines.join(" "), warnings.join(","))?;
+                    let severity = match &d.severity {
+                        Some(s) => {
+                            let zone = s.zone.map(|z| format!(" zone {z:?}")).unwrap_or_default();
+                            format!("{:.2} mm/s{zone}", s.velocity_rms_mm_s)
+                        }
+                        None => "-".to_string(),
+                    };
+                    write!(out, "  {:>7}  {:<42}  {severity:<8}", d.windows.len(), lines.join(" "))?;
+                    writeln!(out, "  {}", warnings.join(","))?;
                 }
                 (None, Some(e)) => writeln!(out, "{:<48} error: {e}", r.file)?,
                 (None, None) => {}
             }
         }
-    }
-    let failed = results.iter().filter(|r| r.error.is_some()).count();
-    if failed > 0 {
-        anyhow::bail!("{failed} of {} files could not be diagnosed (see above)", results.len());
     }
     Ok(())
 }

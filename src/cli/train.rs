@@ -88,6 +88,9 @@ pub struct EvaluateArgs {
     pub sample_rate_hz: Option<f64>,
     #[arg(long)]
     pub threads: Option<usize>,
+    /// Also draw the window confusion matrix (counts and row percentages) as an SVG to this file.
+    #[arg(long = "plot-confusion")]
+    pub plot_confusion: Option<PathBuf>,
 }
 
 #[derive(Debug, clap::Subcommand)]
@@ -320,7 +323,25 @@ pub fn evaluate(args: &EvaluateArgs, out: &mut dyn Write) -> anyhow::Result<()> 
         let json = serde_json::to_vec_pretty(&report)?;
         std::fs::write(path, json).with_context(|| format!("writing {}", path.display()))?;
     }
+    if let Some(path) = &args.plot_confusion {
+        let svg = confusion_picture(args, &report).context("--plot-confusion")?;
+        std::fs::write(path, svg).with_context(|| format!("writing {}", path.display()))?;
+    }
     Ok(())
+}
+
+/// The window confusion matrix of `report` as a picture, titled with the model and subtitled with its accuracy.
+fn confusion_picture(args: &EvaluateArgs, report: &EvaluationReport) -> anyhow::Result<String> {
+    let confusion = report.confusion();
+    let classes = confusion.classes.iter().map(|c| c.as_str().to_string()).collect();
+    let counts = confusion.counts.iter().map(|row| row.iter().map(|&c| c as u64).collect()).collect();
+    let accuracy = report.overall.accuracy.map(|a| format!(", window accuracy {:.1} %", 100.0 * a)).unwrap_or_default();
+    let subtitle = format!(
+        "{} windows of {:.2} s at {:.0} Hz{accuracy}; rows: true class, columns: predicted",
+        report.windows, report.window_s, report.sample_rate_hz
+    );
+    let title = format!("confusion matrix: {}", args.model.display());
+    Ok(crate::plot::ConfusionFigure::new(title, subtitle, classes, counts)?.render())
 }
 
 pub fn model(command: &ModelCommand, out: &mut dyn Write) -> anyhow::Result<()> {

@@ -5,7 +5,7 @@ use std::collections::BTreeMap;
 
 use serde::Serialize;
 
-use super::evidence::{add_to_mean, Evidence, LineEvidence, LineEvidenceMean, SpectrumEvidenceMean};
+use super::evidence::{add_to_mean, Evidence, EvidenceScope, LineEvidence, LineEvidenceMean, SpectrumEvidenceMean};
 use super::window::WindowAnalysis;
 use crate::classifier::Diagnosis;
 use crate::domain::{FaultLabel, ShaftSpeed};
@@ -42,22 +42,23 @@ pub(super) struct RecordAnswer {
 }
 
 impl RecordAggregate {
-    /// For a record of `count` windows diagnosed with `model`.
-    pub(super) fn new(model: &ModelFile, count: usize, include_evidence: bool) -> Self {
+    /// For a record of `count` windows diagnosed with `model`, with the evidence spectrum of `evidence`'s windows.
+    pub(super) fn new(model: &ModelFile, count: usize, evidence: Option<EvidenceScope>) -> Self {
         let classes = model.pipeline.classes().to_vec();
+        let orders = model.metadata.bearing.characteristic_orders();
         Self {
             mean_probabilities: vec![0.0; classes.len()],
             classes,
             count,
             windows: Vec::with_capacity(count),
-            lines: LineEvidenceMean::new(model.metadata.bearing.characteristic_orders(), count),
-            spectrum: include_evidence.then(|| SpectrumEvidenceMean::new(count)),
+            lines: LineEvidenceMean::new(orders, count),
+            spectrum: evidence.map(|scope| SpectrumEvidenceMean::new(scope, count, orders)),
         }
     }
 
     /// Add the next window, in window order (the means are summed in that order).
     pub(super) fn add(&mut self, window: WindowAnalysis) {
-        self.lines.add(window.index, &window.spectrum);
+        self.lines.add(&window.spectrum);
         add_to_mean(&mut self.mean_probabilities, &window.probabilities, self.count);
         let answer = Diagnosis::from_probabilities(&self.classes, &window.probabilities);
         self.windows.push(WindowDiagnosis {
@@ -67,17 +68,18 @@ impl RecordAggregate {
             scores: answer.scores,
         });
         if let Some(spectrum) = &mut self.spectrum {
-            spectrum.add(&window.spectrum, &window.encoded);
+            spectrum.add(window.index, &window.spectrum, &window.encoded);
         }
     }
 
     /// The record's answer; `needed_order` bounds the evidence spectrum.
     pub(super) fn finish(self, shaft: ShaftSpeed, needed_order: f64) -> RecordAnswer {
+        let record_lines = if self.spectrum.is_some() { self.lines.feature_evidence() } else { Vec::new() };
         RecordAnswer {
             diagnosis: Diagnosis::from_probabilities(&self.classes, &self.mean_probabilities),
             windows: self.windows,
             lines: self.lines.finish(shaft),
-            evidence: self.spectrum.map(|s| s.finish(needed_order)),
+            evidence: self.spectrum.map(|s| s.finish(needed_order, record_lines)),
         }
     }
 }

@@ -20,6 +20,8 @@ pub enum DiagnosisError {
          {needed_order:.2} ({needed_hz:.0} Hz), which needs a sample rate of at least {min_rate_hz:.0} Hz"
     )]
     SampleRateTooLow { sample_rate_hz: f64, shaft_speed_rpm: f64, needed_order: f64, needed_hz: f64, min_rate_hz: f64 },
+    #[error("window {index}: the record has {windows} windows (0 to {last}); ask for one of them", last = windows.saturating_sub(1))]
+    NoSuchWindow { index: usize, windows: usize },
     #[error("acceleration: {source}")]
     Signal { source: DspError },
     #[error("acceleration: resampling from {from_hz} Hz to the model's {to_hz} Hz: {source}")]

@@ -7,7 +7,7 @@ use serde::Serialize;
 
 use crate::bearing::CharacteristicOrders;
 use crate::domain::ShaftSpeed;
-use crate::dsp::EnvelopeSpectrum;
+use crate::dsp::{DemodulationBand, EnvelopeSpectrum};
 use crate::features::{CharacteristicLine, EncodedFeatures, LineFeature, LineValidParams, Sideband};
 
 /// Half-width of the window a characteristic line is looked for in, as a fraction of its order.
@@ -37,17 +37,38 @@ pub struct LineEvidence {
     pub shaft_sidebands_peak_to_background: Option<Vec<f64>>,
 }
 
-/// The spectrum and features behind an answer, for plotting.
+/// One feature of the evidence's line encoder with its figure: a harmonic of a line, or one of BPFI's shaft
+/// sidebands on its own (where [`LineEvidence`] gives the larger of the two), the order it is read at and how far it
+/// stands above its background (the same measure as [`LineEvidence`]): what a picture labels its markers with.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct LineFeatureEvidence {
+    #[serde(flatten)]
+    pub feature: LineFeature,
+    pub order: f64,
+    pub peak_to_background: f64,
+}
+
+/// The spectrum and features behind an answer, for plotting: the mean over the record's windows, or one window's.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Evidence {
+    /// The window this evidence is of; absent for the mean over every window.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub window: Option<usize>,
     /// Shaft orders of the points of `amplitude`.
     pub orders: Vec<f64>,
-    /// Mean over windows of the normalised envelope spectrum, up to the highest order the model reads, reduced to at
-    /// most `MAX_EVIDENCE_POINTS` points by keeping the largest value of each run of bins (peaks survive).
+    /// The normalised envelope spectrum (the mean over windows, or the window's), up to the highest order the model
+    /// reads, reduced to at most `MAX_EVIDENCE_POINTS` points by keeping the largest value of each run of bins
+    /// (peaks survive).
     pub amplitude: Vec<f64>,
     pub centre_orders: Vec<f64>,
-    /// Mean over windows of the encoded features.
+    /// The encoded features (the mean over windows, or the window's).
     pub features: Vec<f64>,
+    /// Each line feature of the evidence (harmonics 1-3 of the bearing's lines, BPFI's sidebands one by one) over
+    /// the same windows; empty when the record's band reaches none.
+    pub line_features: Vec<LineFeatureEvidence>,
+    /// The band each window was demodulated in, in window order; empty for the whole band.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub demodulation_bands: Vec<DemodulationBand>,
 }
 
 /// Add `values`' share of a mean over `count` windows to `mean` (sized to `values` on first use).
@@ -67,23 +88,42 @@ pub(super) struct LineEvidenceMean {
     windows: usize,
     /// Chosen on the first window: every window has its length and rate, so what fits it fits them all.
     encoder: Option<LineValidParams>,
+    chosen: bool,
     mean_ln: Vec<f64>,
 }
 
 impl LineEvidenceMean {
     /// For a record of `windows` windows of a bearing with these orders.
     pub(super) fn new(orders: CharacteristicOrders, windows: usize) -> Self {
-        Self { orders, windows, encoder: None, mean_ln: Vec::new() }
+        Self { orders, windows, encoder: None, chosen: false, mean_ln: Vec::new() }
     }
 
-    pub(super) fn add(&mut self, index: usize, spectrum: &EnvelopeSpectrum) {
-        if index == 0 {
+    pub(super) fn add(&mut self, spectrum: &EnvelopeSpectrum) {
+        if !self.chosen {
             self.encoder = evidence_encoder(self.orders, spectrum);
+            self.chosen = true;
         }
         if let Some(lines) = &self.encoder {
             if let Ok(found) = lines.encode_normalised(&spectrum.normalised, spectrum.order_step()) {
                 add_to_mean(&mut self.mean_ln, &found.features, self.windows);
             }
+        }
+    }
+
+    /// Every feature of the evidence encoder with its mean figure, in the encoder's layout order; none when the
+    /// record's band reaches no line or a window could not be read.
+    pub(super) fn feature_evidence(&self) -> Vec<LineFeatureEvidence> {
+        match &self.encoder {
+            Some(encoder) if self.mean_ln.len() == encoder.n_features() => {
+                let orders = encoder.params().orders;
+                let evidence = |(feature, ln): (LineFeature, &f64)| LineFeatureEvidence {
+                    feature,
+                    order: feature.order(&orders),
+                    peak_to_background: ln.exp(),
+                };
+                encoder.layout().into_iter().zip(&self.mean_ln).map(evidence).collect()
+            }
+            _ => Vec::new(),
         }
     }
 
@@ -146,36 +186,85 @@ fn line_evidence(
         .collect()
 }
 
-/// The mean over windows of the normalised spectrum and of the model's features, when the caller asked for them.
+/// Which windows the evidence spectrum is of.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum EvidenceScope {
+    /// The mean over every window of the record.
+    Mean,
+    /// One window, by its index.
+    Window(usize),
+}
+
+/// The mean over windows (or one window's values) of the normalised spectrum and of the model's features, when the
+/// caller asked for them.
 #[derive(Debug, Clone, PartialEq)]
 pub(super) struct SpectrumEvidenceMean {
+    scope: EvidenceScope,
     windows: usize,
     spectrum: Vec<f64>,
     features: Vec<f64>,
     centre_orders: Vec<f64>,
     order_step: f64,
+    bands: Vec<DemodulationBand>,
+    /// A window's own line features; the mean's are the record's line evidence, computed once by the aggregate.
+    window_lines: Option<LineEvidenceMean>,
 }
 
 impl SpectrumEvidenceMean {
-    pub(super) fn new(windows: usize) -> Self {
-        Self { windows, spectrum: Vec::new(), features: Vec::new(), centre_orders: Vec::new(), order_step: 0.0 }
+    /// For the windows `scope` names, out of a record of `windows` windows of a bearing with these orders.
+    pub(super) fn new(scope: EvidenceScope, windows: usize, orders: CharacteristicOrders) -> Self {
+        let (windows, window_lines) = match scope {
+            EvidenceScope::Mean => (windows, None),
+            EvidenceScope::Window(_) => (1, Some(LineEvidenceMean::new(orders, 1))),
+        };
+        Self {
+            scope,
+            windows,
+            spectrum: Vec::new(),
+            features: Vec::new(),
+            centre_orders: Vec::new(),
+            order_step: 0.0,
+            bands: Vec::new(),
+            window_lines,
+        }
     }
 
-    pub(super) fn add(&mut self, spectrum: &EnvelopeSpectrum, encoded: &EncodedFeatures) {
+    /// Add window `index` if the scope takes it.
+    pub(super) fn add(&mut self, index: usize, spectrum: &EnvelopeSpectrum, encoded: &EncodedFeatures) {
+        if matches!(self.scope, EvidenceScope::Window(w) if w != index) {
+            return;
+        }
         if self.spectrum.is_empty() {
             self.centre_orders = encoded.centre_orders.clone();
             self.order_step = spectrum.order_step();
         }
         add_to_mean(&mut self.spectrum, &spectrum.normalised, self.windows);
         add_to_mean(&mut self.features, &encoded.features, self.windows);
+        self.bands.extend(spectrum.band);
+        if let Some(lines) = &mut self.window_lines {
+            lines.add(spectrum);
+        }
     }
 
-    /// The evidence up to `needed_order`, the highest order the model reads.
-    pub(super) fn finish(self, needed_order: f64) -> Evidence {
+    /// The evidence up to `needed_order`, the highest order the model reads; `record_lines` are the line features
+    /// of the mean over every window.
+    pub(super) fn finish(self, needed_order: f64, record_lines: Vec<LineFeatureEvidence>) -> Evidence {
         #[allow(clippy::cast_possible_truncation, reason = "a bin count, clamped to the spectrum's length")]
         let upto = ((needed_order / self.order_step).ceil() as usize + 1).min(self.spectrum.len());
         let (orders, amplitude) = reduce_peaks(&self.spectrum[..upto], self.order_step, MAX_EVIDENCE_POINTS);
-        Evidence { orders, amplitude, centre_orders: self.centre_orders, features: self.features }
+        let (window, line_features) = match (self.scope, &self.window_lines) {
+            (EvidenceScope::Window(w), Some(lines)) => (Some(w), lines.feature_evidence()),
+            _ => (None, record_lines),
+        };
+        Evidence {
+            window,
+            orders,
+            amplitude,
+            centre_orders: self.centre_orders,
+            features: self.features,
+            line_features,
+            demodulation_bands: self.bands,
+        }
     }
 }
 

@@ -13,7 +13,9 @@
 //! 2. `plan`: the window length, the checks that the model's features fit the record, the windows;
 //! 3. `window`: one window's spectrum, features and probabilities;
 //! 4. `aggregate`: the windows gathered into the record's answer, with the `evidence` (characteristic lines and,
-//!    on request, the mean spectrum).
+//!    on request, the mean spectrum or one window's, with every line feature for a picture's markers);
+//! 5. `severity`: beside the windows, the record's vibration severity from the record as acquired, when its unit is
+//!    stated ([`DiagnoseOptions::severity`]); otherwise a warning saying why there is none.
 //!
 //! A new check of the record is one more function in `prepare` adding to its warnings; a new figure per window is
 //! one more field of the window's analysis and of [`WindowDiagnosis`]; a new figure per record is one more mean in
@@ -24,6 +26,7 @@ mod error;
 mod evidence;
 mod plan;
 mod prepare;
+mod severity;
 mod warning;
 mod window;
 
@@ -33,13 +36,17 @@ use serde::Serialize;
 
 pub use aggregate::WindowDiagnosis;
 pub use error::DiagnosisError;
-pub use evidence::{Evidence, LineEvidence, EVIDENCE_BACKGROUND_ORDERS, EVIDENCE_TOLERANCE, MAX_EVIDENCE_POINTS};
+pub use evidence::{
+    Evidence, EvidenceScope, LineEvidence, LineFeatureEvidence, EVIDENCE_BACKGROUND_ORDERS, EVIDENCE_TOLERANCE,
+    MAX_EVIDENCE_POINTS,
+};
 pub use plan::MIN_BINS_PER_BAND;
 pub use warning::{Warning, WarningCode};
 
 use crate::bearing::CharacteristicOrders;
 use crate::domain::{FaultLabel, SampleRate, ShaftSpeed};
 use crate::model_file::ModelFile;
+use crate::severity::{Severity, SeverityInputs};
 
 /// Characteristic frequencies of the model's bearing at the record's speed.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -65,14 +72,20 @@ pub struct RecordDiagnosis {
     pub lines: Vec<LineEvidence>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub evidence: Option<Evidence>,
+    /// The record's vibration severity, when its unit was stated and it could be computed (else a warning).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub severity: Option<Severity>,
 }
 
 /// How to diagnose one record.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct DiagnoseOptions {
     /// Window length; `None` for the model's training window.
     pub window_s: Option<f64>,
-    pub include_evidence: bool,
+    /// The evidence spectrum to include (the mean over windows, or one window's); `None` for none.
+    pub evidence: Option<EvidenceScope>,
+    /// The record's unit and machine group, for its severity; without a unit there is none, and a warning.
+    pub severity: SeverityInputs,
 }
 
 /// Diagnose `samples` with `model`. See the module docs.
@@ -89,17 +102,27 @@ pub fn diagnose(
 
     let mut analyser =
         window::WindowAnalyser::new(model, &record.samples, record.sample_rate, shaft, window_s, plan.needed_order);
-    let mut aggregate = aggregate::RecordAggregate::new(model, plan.ranges.len(), options.include_evidence);
+    if let Some(EvidenceScope::Window(index)) = options.evidence {
+        if index >= plan.ranges.len() {
+            return Err(DiagnosisError::NoSuchWindow { index, windows: plan.ranges.len() });
+        }
+    }
+    let mut aggregate = aggregate::RecordAggregate::new(model, plan.ranges.len(), options.evidence);
     for (index, range) in plan.ranges.iter().enumerate() {
         aggregate.add(analyser.analyse(index, range.clone())?);
     }
     let answer = aggregate.finish(shaft, plan.needed_order);
+    let (severity, severity_warning) = match severity::record_severity(options.severity, samples, sample_rate) {
+        Ok(severity) => (Some(severity), None),
+        Err(warning) => (None, Some(warning)),
+    };
 
     let warnings = [
         record.rate_warnings.as_slice(),
         &plan.warnings,
         &prepare::training_range_warnings(model, record.sample_rate, shaft),
         &record.acquisition_warnings,
+        severity_warning.as_slice(),
     ]
     .concat();
     let bearing = model.metadata.bearing;
@@ -118,5 +141,6 @@ pub fn diagnose(
         warnings,
         lines: answer.lines,
         evidence: answer.evidence,
+        severity,
     })
 }

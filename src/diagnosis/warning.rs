@@ -22,11 +22,16 @@ pub enum WarningCode {
     Clipping,
     /// The record is all zeros.
     Silent,
+    /// The record's acceleration unit was not stated: no severity was computed.
+    UnitNotStated,
+    /// The severity could not be computed for this record (too short for the band's low edge, a rate below its
+    /// high edge).
+    SeverityNotComputed,
 }
 
 impl WarningCode {
     /// Every code, in the order the variants are declared.
-    pub const ALL: [WarningCode; 7] = [
+    pub const ALL: [WarningCode; 9] = [
         WarningCode::Decimated,
         WarningCode::TailNotDiagnosed,
         WarningCode::ShorterThanWindow,
@@ -34,6 +39,8 @@ impl WarningCode {
         WarningCode::SampleRateOutsideTraining,
         WarningCode::Clipping,
         WarningCode::Silent,
+        WarningCode::UnitNotStated,
+        WarningCode::SeverityNotComputed,
     ];
 
     /// The name the code is serialised as.
@@ -46,6 +53,8 @@ impl WarningCode {
             WarningCode::SampleRateOutsideTraining => "sample_rate_outside_training",
             WarningCode::Clipping => "clipping",
             WarningCode::Silent => "silent",
+            WarningCode::UnitNotStated => "unit_not_stated",
+            WarningCode::SeverityNotComputed => "severity_not_computed",
         }
     }
 }
@@ -85,7 +94,9 @@ mod tests {
                 "speed_outside_training",
                 "sample_rate_outside_training",
                 "clipping",
-                "silent"
+                "silent",
+                "unit_not_stated",
+                "severity_not_computed"
             ]
         );
         for code in WarningCode::ALL {

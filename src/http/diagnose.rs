@@ -3,6 +3,11 @@
 //! Both take a diagnosis turn ([`Permitted`]) before reading their body, decide each record's operating point by
 //! the one rule of [`crate::formats::operating_point`], and refuse a window with too few shaft turns before any
 //! arithmetic runs.
+//!
+//! What a caller sees beside the answer is parsed once for both routes ([`AnswerOptions`]): `include=spectrum`
+//! (the evidence spectrum and line features) or `include=plot` (the picture as an SVG string), `window=N` (the
+//! evidence of window N instead of the record's mean), `units` and `iso_group` (the severity). `POST /v1/diagnose`
+//! with `Accept: image/svg+xml` answers the picture itself.
 
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -10,6 +15,7 @@ use std::sync::Arc;
 use axum::extract::multipart::Field;
 use axum::extract::{FromRequestParts, State};
 use axum::http::request::Parts;
+use axum::http::{header, HeaderMap, HeaderValue};
 use axum::response::{IntoResponse, Response};
 use axum::Json;
 use serde::{Deserialize, Serialize};
@@ -21,10 +27,11 @@ use super::extract::{
     caller_operating_point, check_samples, media_type, ApiBytes, ApiMultipart, ApiQuery, MediaType, Permitted,
 };
 use super::state::{AppState, UPLOADS_DIR, UPLOAD_PERMIT_BYTES};
-use crate::diagnosis::{diagnose, DiagnoseOptions, RecordDiagnosis};
+use crate::diagnosis::{diagnose, DiagnoseOptions, EvidenceScope, RecordDiagnosis};
 use crate::formats::operating_point::{check_window, CallerOperatingPoint, OperatingPoint, OperatingPointError};
 use crate::formats::{ReadLimits, ReadOptions};
 use crate::model_store::ServedModel;
+use crate::severity::{AccelerationUnit, IsoGroup, SeverityInputs};
 
 /// Query parameters of `POST /v1/diagnose` (binary bodies carry every field here).
 #[derive(Debug, Default, Deserialize)]
@@ -36,6 +43,9 @@ pub struct DiagnoseQuery {
     pub model: Option<String>,
     pub window_s: Option<f64>,
     pub include: Option<Include>,
+    pub window: Option<usize>,
+    pub units: Option<String>,
+    pub iso_group: Option<String>,
 }
 
 /// Query parameters of `POST /v1/diagnose/files` (the rest are form fields).
@@ -43,12 +53,83 @@ pub struct DiagnoseQuery {
 #[serde(deny_unknown_fields)]
 pub struct BatchQuery {
     pub include: Option<Include>,
+    pub window: Option<usize>,
+    pub units: Option<String>,
+    pub iso_group: Option<String>,
 }
 
+/// What an answer carries beside the diagnosis.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Include {
+    /// The evidence spectrum and line features (`evidence`).
     Spectrum,
+    /// The picture of the evidence as an SVG document in a string (`plot`).
+    Plot,
+}
+
+/// What a caller of either diagnose route asked to see, parsed from its query in one place.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AnswerOptions {
+    include: Option<Include>,
+    window: Option<usize>,
+    /// The record's unit and machine group; a request naming a machine fills what the query leaves out with
+    /// `.or(...)` of the machine's.
+    severity: SeverityInputs,
+    /// The picture itself is the answer (`Accept: image/svg+xml`).
+    svg: bool,
+}
+
+impl AnswerOptions {
+    fn parse(
+        include: Option<Include>,
+        window: Option<usize>,
+        units: Option<&str>,
+        iso_group: Option<&str>,
+    ) -> Result<Self, ApiError> {
+        let unit = units
+            .map(|u| u.parse::<AccelerationUnit>().map_err(|e| ApiError::invalid("units", e.to_string())))
+            .transpose()?;
+        let iso_group = iso_group
+            .map(|g| g.parse::<IsoGroup>().map_err(|e| ApiError::invalid("iso_group", e.to_string())))
+            .transpose()?;
+        Ok(Self { include, window, severity: SeverityInputs::new(unit, iso_group), svg: false })
+    }
+
+    fn diagnose_options(&self, window_s: Option<f64>) -> DiagnoseOptions {
+        let scope = self.window.map_or(EvidenceScope::Mean, EvidenceScope::Window);
+        let evidence = (self.include.is_some() || self.svg).then_some(scope);
+        DiagnoseOptions { window_s, evidence, severity: self.severity }
+    }
+
+    /// The JSON answer for `diagnosis`: with its picture (titled `title`) when asked for, and its evidence
+    /// spectrum only when that was asked for.
+    fn response(
+        &self,
+        title: &str,
+        mut diagnosis: RecordDiagnosis,
+        model: &ServedModel,
+    ) -> Result<DiagnosisResponse, ApiError> {
+        let plot = match self.include {
+            Some(Include::Plot) => {
+                let svg = crate::plot::diagnosis_svg(title, &diagnosis).map_err(ApiError::internal)?;
+                diagnosis.evidence = None;
+                Some(svg)
+            }
+            _ => None,
+        };
+        Ok(DiagnosisResponse { diagnosis, plot, model: model_ref(model) })
+    }
+}
+
+/// Whether the caller prefers the picture: `image/svg+xml` named in `Accept` before any JSON type.
+fn wants_svg(headers: &HeaderMap) -> bool {
+    let Some(accept) = headers.get(header::ACCEPT).and_then(|v| v.to_str().ok()) else { return false };
+    accept
+        .split(',')
+        .map(|range| range.split(';').next().unwrap_or("").trim().to_ascii_lowercase())
+        .find(|range| range == "image/svg+xml" || range == "application/json")
+        .is_some_and(|range| range == "image/svg+xml")
 }
 
 /// The JSON body of `POST /v1/diagnose`.
@@ -80,6 +161,9 @@ pub struct ModelRef {
 pub struct DiagnosisResponse {
     #[serde(flatten)]
     pub diagnosis: RecordDiagnosis,
+    /// The picture of the evidence, an SVG document (`include=plot`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub plot: Option<String>,
     pub model: ModelRef,
 }
 
@@ -125,12 +209,15 @@ struct RecordInput {
 pub async fn diagnose_record(
     State(state): State<AppState>,
     ApiQuery(query): ApiQuery<DiagnoseQuery>,
+    headers: HeaderMap,
     RecordMedia(media): RecordMedia,
     body: Permitted<ApiBytes>,
-) -> Result<Json<DiagnosisResponse>, ApiError> {
+) -> Result<Response, ApiError> {
     let Permitted { permit, inner: ApiBytes(body) } = body;
     let max_samples = state.config.max_samples;
-    let include_evidence = query.include == Some(Include::Spectrum);
+    let mut answer =
+        AnswerOptions::parse(query.include, query.window, query.units.as_deref(), query.iso_group.as_deref())?;
+    answer.svg = wants_svg(&headers);
     let input = match media {
         MediaType::Json => {
             if query.sample_rate_hz.is_some() || query.shaft_speed_rpm.is_some() || query.shaft_speed_hz.is_some() {
@@ -160,13 +247,40 @@ pub async fn diagnose_record(
     let op = OperatingPoint::resolve(None, None, &input.caller)?;
     op.check_window(input.window_s.unwrap_or(model.model.metadata.training.window_s))?;
     let served = Arc::clone(&model);
-    let options = DiagnoseOptions { window_s: input.window_s, include_evidence };
+    let options = answer.diagnose_options(input.window_s);
     let samples = input.samples;
-    let diagnosis =
-        state.run_cpu(move || diagnose(&served.model, &samples, op.sample_rate, op.shaft, options)).await??;
+    let answered = state
+        .run_cpu(move || -> Result<RecordAnswer, ApiError> {
+            let diagnosis = diagnose(&served.model, &samples, op.sample_rate, op.shaft, options)?;
+            if answer.svg {
+                let svg = crate::plot::diagnosis_svg(RECORD_TITLE, &diagnosis).map_err(ApiError::internal)?;
+                return Ok(RecordAnswer::Svg(diagnosis.label, svg));
+            }
+            Ok(RecordAnswer::Json(Box::new(answer.response(RECORD_TITLE, diagnosis, &served)?)))
+        })
+        .await??;
     drop(permit);
-    state.metrics.record_diagnosis(diagnosis.label.as_str());
-    Ok(Json(DiagnosisResponse { diagnosis, model: model_ref(&model) }))
+    Ok(match answered {
+        RecordAnswer::Svg(label, svg) => {
+            state.metrics.record_diagnosis(label.as_str());
+            let mut response = svg.into_response();
+            response.headers_mut().insert(header::CONTENT_TYPE, HeaderValue::from_static("image/svg+xml"));
+            response
+        }
+        RecordAnswer::Json(response) => {
+            state.metrics.record_diagnosis(response.diagnosis.label.as_str());
+            Json(response).into_response()
+        }
+    })
+}
+
+/// The title of the picture of a record sent in a request's body (it carries no file name).
+const RECORD_TITLE: &str = "record";
+
+/// A record's answer as the caller asked for it.
+enum RecordAnswer {
+    Svg(crate::domain::FaultLabel, String),
+    Json(Box<DiagnosisResponse>),
 }
 
 fn binary_samples(body: &[u8], max_samples: usize) -> Result<Vec<f64>, ApiError> {
@@ -266,6 +380,7 @@ pub async fn diagnose_files(
     multipart: Permitted<ApiMultipart>,
 ) -> Result<Response, ApiError> {
     let Permitted { permit, inner: ApiMultipart(multipart) } = multipart;
+    let answer = AnswerOptions::parse(query.include, query.window, query.units.as_deref(), query.iso_group.as_deref())?;
     let batch = read_batch(&state, multipart).await?;
     if batch.uploads.is_empty() {
         return Err(ApiError::invalid("file", "the batch has no file parts"));
@@ -281,7 +396,7 @@ pub async fn diagnose_files(
         caller,
         fields: batch.fields.clone(),
         max_samples: state.config.max_samples,
-        include_evidence: query.include == Some(Include::Spectrum),
+        answer,
     };
     let files: Vec<(String, PathBuf)> = batch.uploads.iter().map(|u| (u.name.clone(), u.file.to_path_buf())).collect();
     let (entries, internal) = state.run_cpu(move || job.run(&files)).await?;
@@ -393,7 +508,7 @@ struct BatchJob {
     caller: CallerOperatingPoint,
     fields: BatchFields,
     max_samples: usize,
-    include_evidence: bool,
+    answer: AnswerOptions,
 }
 
 impl BatchJob {
@@ -405,8 +520,8 @@ impl BatchJob {
             .par_iter()
             .enumerate()
             .map(|(index, (name, path))| match self.diagnose_file(path, name) {
-                Ok(diagnosis) => {
-                    let diagnosis = Some(DiagnosisResponse { diagnosis, model: model_ref(&self.model) });
+                Ok(response) => {
+                    let diagnosis = Some(response);
                     (BatchEntry { index, file: name.to_string(), diagnosis, error: None }, None)
                 }
                 Err(e) => {
@@ -422,7 +537,7 @@ impl BatchJob {
         })
     }
 
-    fn diagnose_file(&self, path: &Path, name: &str) -> Result<RecordDiagnosis, ApiError> {
+    fn diagnose_file(&self, path: &Path, name: &str) -> Result<DiagnosisResponse, ApiError> {
         let limits = ReadLimits { max_samples: self.max_samples, ..ReadLimits::default() };
         let bytes = crate::formats::read_file_bytes(path, &limits)?;
         let opts = ReadOptions { channel: self.fields.channel.clone(), limits };
@@ -439,7 +554,8 @@ impl BatchJob {
         })?;
         check_samples(&recording.samples, self.max_samples)?;
         op.check_window(self.fields.window_s.unwrap_or(self.model.model.metadata.training.window_s))?;
-        let options = DiagnoseOptions { window_s: self.fields.window_s, include_evidence: self.include_evidence };
-        Ok(diagnose(&self.model.model, &recording.samples, op.sample_rate, op.shaft, options)?)
+        let options = self.answer.diagnose_options(self.fields.window_s);
+        let diagnosis = diagnose(&self.model.model, &recording.samples, op.sample_rate, op.shaft, options)?;
+        self.answer.response(name, diagnosis, &self.model)
     }
 }

@@ -250,6 +250,7 @@ impl From<DiagnosisError> for ApiError {
         use crate::classifier::ClassifierError;
         let field = match &err {
             DiagnosisError::WindowLength { .. } => "window_s",
+            DiagnosisError::NoSuchWindow { .. } => "window",
             DiagnosisError::SampleRateTooLow { .. } => "sample_rate_hz",
             DiagnosisError::TooShort { .. } | DiagnosisError::Signal { .. } | DiagnosisError::Resampling { .. } => {
                 "acceleration"

@@ -11,16 +11,20 @@
 //! - [`markers`]: the bearing's lines as markers, and their peak-to-background from the line encoder.
 //! - [`record`]: one record's envelope spectrum with its lines, from `dsp` and the line encoder (`spall envelope
 //!   --plot`).
+//! - [`diagnosis`]: a diagnosis's evidence spectrum (the record's mean or one window's) with its line features as
+//!   markers and its answer in the caption (`spall diagnose --plot`, `POST /v1/diagnose` as `image/svg+xml`).
 //! - [`confusion`]: the confusion matrix figure.
 //! - `svg`: the small writer both figures use.
 
 pub mod confusion;
+pub mod diagnosis;
 pub mod markers;
 pub mod record;
 pub mod spectrum;
 mod svg;
 
 pub use confusion::ConfusionFigure;
+pub use diagnosis::diagnosis_svg;
 pub use markers::{bearing_markers, line_markers};
 pub use record::{EnvelopePicture, MarkedLines};
 pub use spectrum::{
@@ -48,6 +52,8 @@ pub enum PlotError {
     ColumnCount { row: usize, columns: usize, classes: usize },
     #[error("confusion matrix: {classes} classes; draw between 1 and {max}")]
     ClassCount { classes: usize, max: usize },
+    #[error("the diagnosis carries no evidence spectrum; diagnose with the evidence included to draw it")]
+    NoEvidence,
     #[error("line encoder: {source}")]
     LineEncoder { source: crate::features::FeatureError },
 }
