@@ -3,9 +3,9 @@
 
 Given the base URL of a running spall service (this script starts no service), it loads the page, checks that every
 form field is labelled, uploads a recording with the keyboard (types the sample rate and presses Enter), waits for
-the answer, asserts the verdict shown, asserts the spectrum SVG with a BPFO or BPFI marker once the service says it
-renders one (its OpenAPI description lists `include=plot`), and saves full-page screenshots at 1280 px and 375 px,
-checking that nothing overflows sideways at 375 px. Then it adds to the service's real answer, inside the browser,
+the answer, asserts the verdict shown, the spectrum SVG the service draws (`include=plot`) with a BPFO or BPFI
+marker and the severity (the record read as g, ISO group 3) with its zone, and saves full-page screenshots at 1280 px
+and 375 px, checking that nothing overflows sideways at 375 px. Then it adds to the service's real answer, inside the browser,
 the fields the answer is to carry (severity, verdict, speed and the SVG picture, in the shapes spall's modules
 give) and checks the page draws each of them (`browser-1280-extended.png`).
 
@@ -157,11 +157,6 @@ def start_chromium(profile):
     raise Failure("chromium did not print its DevTools address within 30 s")
 
 
-def service_draws_plots(base):
-    with urllib.request.urlopen(f"{base}/openapi.yaml", timeout=10) as response:
-        return re.search(r"enum:\s*\[[^\]]*\bplot\b", response.read().decode()) is not None
-
-
 async def run(args, page):
     base = args.base.rstrip("/")
     await page.set_width(1280, False)
@@ -180,6 +175,9 @@ async def run(args, page):
     await page.call("DOM.setFileInputFiles", {"nodeId": node["nodeId"], "files": [str(Path(args.file).resolve())]})
     await page.wait_for("document.querySelectorAll('#file-list li').length === 1", "the chosen file listed", 10)
     await page.js(f"document.getElementById('rpm').value = {json.dumps(f'{args.rpm:g}')}")
+    # The severity fields appear once the page has read the service's description; the record is in g.
+    await page.wait_for("!document.getElementById('severity-fields').hidden", "the severity fields", 10)
+    await page.js("document.getElementById('units').value = 'g'; document.getElementById('iso-group').value = '3'")
     # The keyboard path: focus the sample rate field, type it, press Enter to submit the form.
     await page.js("document.getElementById('rate').focus()")
     await page.call("Input.insertText", {"text": f"{args.sample_rate_hz:g}"})
@@ -197,6 +195,7 @@ async def run(args, page):
         " const b = c.querySelector('.verdict'); const e = c.querySelector('.error');"
         " return { label: b && b.dataset.label, text: b && b.textContent, error: e && e.textContent,"
         " lines: c.querySelectorAll('tr[data-line]').length,"
+        " severity: (c.querySelector('p.severity') || {}).textContent || '',"
         " svgMarkers: [...c.querySelectorAll('figure.spectrum svg [data-line]')].map(m => m.dataset.line) }; })()")
     if card["error"]:
         raise Failure(f"the file's card shows the API's error: {card['error']}")
@@ -208,12 +207,12 @@ async def run(args, page):
     if card["lines"] < 3:
         raise Failure(f"the line evidence table has {card['lines']} rows")
     print(f"browser_test: verdict shown: {card['text']!r} ({card['label']}), {card['lines']} line rows")
-    if service_draws_plots(base):
-        if not {"bpfo", "bpfi"} & set(card["svgMarkers"]):
-            raise Failure(f"the service renders plots but the card's SVG has no BPFO/BPFI marker: {card['svgMarkers']}")
-        print(f"browser_test: spectrum SVG with markers {sorted(set(card['svgMarkers']))}")
-    else:
-        print("browser_test: the service does not advertise include=plot yet; the card shows the picture's placeholder")
+    if not {"bpfo", "bpfi"} & set(card["svgMarkers"]):
+        raise Failure(f"the card's spectrum SVG has no BPFO/BPFI marker: {card['svgMarkers']}")
+    print(f"browser_test: spectrum SVG with markers {sorted(set(card['svgMarkers']))}")
+    if "mm/s" not in card["severity"] or "zone" not in card["severity"]:
+        raise Failure(f"the card shows no severity with its zone: {card['severity']!r}")
+    print(f"browser_test: severity shown: {card['severity']!r}")
 
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
