@@ -47,7 +47,7 @@ fn benches(c: &mut Criterion) {
     let params = SpeedEstimatorValidParams::default();
     let estimate = estimate_shaft_speed(&x, rate, prior, &params).unwrap();
     assert!((estimate.speed.rpm() - RPM).abs() < 2.0, "the bench record's speed: {estimate:?}");
-    let options = DiagnoseOptions { window_s: None, include_evidence: false };
+    let options = DiagnoseOptions::default();
 
     let mut group = c.benchmark_group("speed_1s_12k");
     group.bench_function("estimate_shaft_speed", |b| {
