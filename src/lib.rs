@@ -4,7 +4,7 @@
 //!
 //! ```text
 //!   main.rs ──► cli ─────────────────────────────┐          service layer (async, tokio/axum)
-//!                │                               │          http ──► model_store, jobs
+//!                │                               │          http ──► model_store, machine_store, jobs
 //!                ▼                               ▼            │           │
 //!           dataset ──► simulation          diagnosis ◄───────┴───────────┘
 //!              │            │                  │
@@ -19,8 +19,8 @@
 //! [`plot`] (over `features`, `dsp`, `bearing`) and [`severity`] (over `dsp`) are pure leaves that `cli` and `http`
 //! draw on.
 //!
-//! Numerical modules are pure and synchronous; only [`http`], [`jobs`] and [`model_store`] touch threads or async,
-//! and CPU work runs on a rayon pool or the job workers, never on the runtime's threads.
+//! Numerical modules are pure and synchronous; only [`http`], [`jobs`], [`model_store`] and [`machine_store`] touch
+//! threads or async, and CPU work runs on a rayon pool or the job workers, never on the runtime's threads.
 //!
 //! - [`domain`]: `SampleRate`, `ShaftSpeed`, `FaultLabel`, the values every module shares.
 //! - [`bearing`]: `BearingGeometry`, presets, characteristic frequencies (FTF, BPFO, BPFI, BSF, 2 x BSF).
@@ -43,8 +43,11 @@
 //! - [`severity`]: velocity r.m.s. in 10-1000 Hz by frequency-domain integration, peak and r.m.s. acceleration,
 //!   the ISO 20816-3 zone of a machine group.
 //! - [`model_store`]: the loaded models, validated uploads, atomic swaps, and polling of a shared models folder.
+//! - [`machine_store`]: the service's machines and their uploaded healthy recordings under the data folder, with
+//!   disk quotas; what the commission job and the training-set job read recordings from.
 //! - [`jobs`]: background jobs, generic over their kind, on a bounded worker pool and one CPU pool, with records
-//!   that survive a restart; `jobs::training_set` is the kind that uses `dataset`, `training` and `model_store`.
+//!   that survive a restart; `jobs::training_set` and `jobs::commission` are the kinds that use `dataset`, `training`,
+//!   `model_store` and `machine_store`.
 //! - [`http`]: the axum service over hyper's server (timeouts, a connection bound, graceful shutdown).
 //! - [`cli`]: the `spall` command line, a thin layer over the modules above.
 
@@ -64,6 +67,7 @@ pub mod formats;
 pub mod http;
 pub mod jobs;
 pub mod machine;
+pub mod machine_store;
 pub mod model_file;
 pub mod model_store;
 pub mod persist;

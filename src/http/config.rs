@@ -43,7 +43,8 @@ pub struct ServiceConfig {
     /// Id of the model to make the default (the file `<id>.spall` in the models folder).
     #[arg(long, env = "SPALL_DEFAULT_MODEL", default_value = "default")]
     pub default_model: String,
-    /// Folder for job records, generated datasets, upload scratch space and healthy recordings (`recordings/`).
+    /// Folder for job records, generated datasets, upload scratch space and machines with their recordings
+    /// (`machines/`).
     #[arg(long, env = "SPALL_DATA_DIR", default_value = "data")]
     pub data_dir: PathBuf,
     /// Bearer token for the admin routes. Unset: admin routes answer 403.
@@ -82,6 +83,12 @@ pub struct ServiceConfig {
     /// Scratch space for uploaded batch files, in bytes, shared by all requests.
     #[arg(long, env = "SPALL_UPLOAD_SPACE_BYTES", default_value_t = 1024 * 1024 * 1024)]
     pub upload_space_bytes: u64,
+    /// Disk space one machine's uploaded recordings may take, in bytes (`PUT /v1/admin/machines/{id}/recordings/..`).
+    #[arg(long, env = "SPALL_MACHINE_QUOTA_BYTES", default_value_t = 1024 * 1024 * 1024)]
+    pub machine_quota_bytes: u64,
+    /// Disk space all machines' recordings may take together, in bytes.
+    #[arg(long, env = "SPALL_RECORDINGS_QUOTA_BYTES", default_value_t = 8 * 1024 * 1024 * 1024)]
+    pub recordings_quota_bytes: u64,
     /// Seconds a connection has to send a request's headers, counted from when it opens or its previous response
     /// ends: also how long an idle keep-alive connection is kept.
     #[arg(long = "header-timeout-s", env = "SPALL_HEADER_TIMEOUT_S", default_value_t = 10.0)]

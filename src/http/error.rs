@@ -14,8 +14,11 @@ use crate::diagnosis::DiagnosisError;
 use crate::features::FeatureError;
 use crate::formats::operating_point::{OperatingField, OperatingPointError, SpeedUnit};
 use crate::formats::FormatError;
+use crate::jobs::commission::CommissionRequestError;
 use crate::jobs::training_set::TrainingSetRequestError;
 use crate::jobs::JobError;
+use crate::machine::MachineError;
+use crate::machine_store::{MachineStoreError, RecordingCheckError};
 use crate::model_store::ModelStoreError;
 
 /// The stable, machine-readable kinds of failure; each has one status.
@@ -295,6 +298,47 @@ impl From<JobError> for ApiError {
 impl From<TrainingSetRequestError> for ApiError {
     fn from(err: TrainingSetRequestError) -> Self {
         ApiError::invalid(err.field(), err.to_string())
+    }
+}
+
+impl From<CommissionRequestError> for ApiError {
+    fn from(err: CommissionRequestError) -> Self {
+        match err {
+            CommissionRequestError::UnknownMachine { .. } => ApiError::not_found(err.to_string()).with_field("id"),
+            CommissionRequestError::NoRecordings { .. } => ApiError::conflict(err.to_string()).with_field("recordings"),
+            _ => ApiError::invalid(err.field(), err.to_string()),
+        }
+    }
+}
+
+impl From<MachineError> for ApiError {
+    fn from(err: MachineError) -> Self {
+        ApiError::invalid(err.field().unwrap_or("body"), err.to_string())
+    }
+}
+
+impl From<MachineStoreError> for ApiError {
+    fn from(err: MachineStoreError) -> Self {
+        match err {
+            MachineStoreError::NotFound { .. } => ApiError::not_found(err.to_string()).with_field("id"),
+            MachineStoreError::RecordingNotFound { .. } => ApiError::not_found(err.to_string()).with_field("name"),
+            MachineStoreError::Exists { .. } => ApiError::conflict(err.to_string()).with_field("id"),
+            MachineStoreError::IdMismatch { .. } => ApiError::invalid("id", err.to_string()),
+            MachineStoreError::Machine(inner) => inner.into(),
+            MachineStoreError::BadRecordingName { .. } => ApiError::invalid("name", err.to_string()),
+            MachineStoreError::Quota { .. } => ApiError::too_large(err.to_string()).with_field("file").closing(),
+            MachineStoreError::Io { .. } => ApiError::internal(err),
+        }
+    }
+}
+
+impl From<RecordingCheckError> for ApiError {
+    fn from(err: RecordingCheckError) -> Self {
+        let field = err.field();
+        match err {
+            RecordingCheckError::Format(inner) => ApiError::from(inner),
+            other => ApiError::invalid(field, other.to_string()),
+        }
     }
 }
 

@@ -1,5 +1,7 @@
 //! `POST /v1/admin/training-sets`, `GET /v1/jobs`, `GET /v1/jobs/{id}`, `DELETE /v1/jobs/{id}`.
 
+use std::sync::Arc;
+
 use axum::extract::State;
 use axum::http::{header, HeaderMap, HeaderValue, StatusCode};
 use axum::response::{IntoResponse, Response};
@@ -27,13 +29,17 @@ pub async fn start_training_set(
         serde_json::from_slice(&body).map_err(|e| ApiError::malformed(format!("the body is not valid JSON: {e}")))?;
     // Checked here, so a bad request is refused at once instead of failing later as a job.
     let checked = state.run_cpu({
-        let value = value.clone();
-        move || TrainingSetRequest::from_json(value).and_then(TrainingSetRequest::check)
+        let (value, machines) = (value.clone(), Arc::clone(&state.machines));
+        move || TrainingSetRequest::from_json(value).and_then(|r| r.check(&machines))
     });
     checked.await??;
+    submit(&state, TRAINING_SET_JOB, value).await
+}
+
+/// Submit a checked job request: 202 with the record and its `Location`, once the record is on disk.
+pub async fn submit(state: &AppState, kind: &'static str, request: serde_json::Value) -> Result<Response, ApiError> {
     let jobs = state.jobs.clone();
-    // A submission returns once the job's record is on disk.
-    let record = state.run_blocking(move || jobs.submit(TRAINING_SET_JOB, value)).await??;
+    let record = state.run_blocking(move || jobs.submit(kind, request)).await??;
     let location = format!("/v1/jobs/{}", record.id);
     let mut response = (StatusCode::ACCEPTED, Json(record)).into_response();
     if let Ok(value) = HeaderValue::from_str(&location) {

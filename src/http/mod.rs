@@ -6,7 +6,8 @@
 //!   guard; [`limits`]: early 413 and body deadlines; [`error`]: [`ApiError`] and every module error's status;
 //! - [`server`]: connections (timeouts, a bound, graceful shutdown); [`wire`]: JSON bodies for hyper's own
 //!   parse-error answers;
-//! - handlers: [`diagnose`], [`models`], [`jobs_api`], [`ops`]; [`auth`] guards the admin routes.
+//! - handlers: [`diagnose`], [`models`], [`machines`] (machines, promotion, commission), [`recordings`] (a machine's
+//!   healthy recordings), [`jobs_api`], [`ops`]; [`auth`] guards the admin routes.
 //!
 //! The async layer only moves bytes and state: every CPU-heavy step (spectra, SVM, file parsing) runs on the
 //! dedicated diagnosis thread pool (rayon) or the job workers, and every wait on the disk on a blocking thread,
@@ -20,9 +21,11 @@ pub mod error;
 pub mod extract;
 pub mod jobs_api;
 pub mod limits;
+pub mod machines;
 pub mod metrics;
 pub mod models;
 pub mod ops;
+pub mod recordings;
 pub mod router;
 pub mod server;
 pub mod state;

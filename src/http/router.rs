@@ -15,7 +15,7 @@ use tower_http::request_id::{MakeRequestId, PropagateRequestIdLayer, RequestId, 
 use tower_http::trace::TraceLayer;
 
 use super::state::AppState;
-use super::{auth, diagnose, error, jobs_api, limits, models, ops, web};
+use super::{auth, diagnose, error, jobs_api, limits, machines, models, ops, recordings, web};
 
 /// Who may call a route.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -55,8 +55,18 @@ fn endpoints() -> Vec<Endpoint> {
         endpoint(Method::POST, "/v1/diagnose/files", Public, diagnose::diagnose_files),
         endpoint(Method::GET, "/v1/models", Public, models::list_models),
         endpoint(Method::GET, "/v1/models/{id}", Public, models::get_model),
+        endpoint(Method::GET, "/v1/models/{id}/file", Public, models::get_model_file),
         endpoint(Method::PUT, "/v1/admin/models/{id}", Admin, models::put_model),
         endpoint(Method::DELETE, "/v1/admin/models/{id}", Admin, models::delete_model),
+        endpoint(Method::GET, "/v1/machines", Public, machines::list_machines),
+        endpoint(Method::GET, "/v1/machines/{id}", Public, machines::get_machine),
+        endpoint(Method::PUT, "/v1/admin/machines/{id}", Admin, machines::put_machine),
+        endpoint(Method::DELETE, "/v1/admin/machines/{id}", Admin, machines::delete_machine),
+        endpoint(Method::PUT, "/v1/admin/machines/{id}/default-model", Admin, machines::promote_model),
+        endpoint(Method::POST, "/v1/admin/machines/{id}/commission", Admin, machines::start_commission),
+        endpoint(Method::GET, "/v1/machines/{id}/recordings", Public, recordings::list_recordings),
+        endpoint(Method::PUT, "/v1/admin/machines/{id}/recordings/{name}", Admin, recordings::put_recording),
+        endpoint(Method::DELETE, "/v1/admin/machines/{id}/recordings/{name}", Admin, recordings::delete_recording),
         endpoint(Method::POST, "/v1/admin/training-sets", Admin, jobs_api::start_training_set),
         endpoint(Method::GET, "/v1/jobs", Public, jobs_api::list_jobs),
         endpoint(Method::GET, "/v1/jobs/{id}", Public, jobs_api::get_job),

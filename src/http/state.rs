@@ -9,8 +9,10 @@ use tokio::sync::Semaphore;
 use super::config::{ConfigError, Secret, ServiceConfig, Timeouts};
 use super::error::ApiError;
 use super::metrics::Metrics;
-use crate::jobs::training_set::{self, RECORDINGS_DIR, TRAINING_SET_JOB};
+use crate::jobs::commission::{self, COMMISSION_JOB};
+use crate::jobs::training_set::{self, TRAINING_SET_JOB};
 use crate::jobs::{JobManager, JobManagerBuilder};
+use crate::machine_store::{MachineStore, MachineStoreError, Quotas};
 use crate::model_store::{ModelStore, ModelStoreError};
 
 /// The folder of the data folder batch uploads are streamed to.
@@ -27,6 +29,7 @@ pub struct AppState {
     pub metrics: Arc<Metrics>,
     pub jobs: JobManager,
     pub models: Arc<ModelStore>,
+    pub machines: Arc<MachineStore>,
     /// Threads for diagnosis arithmetic, so the async runtime's threads only move bytes.
     pub cpu: Arc<rayon::ThreadPool>,
     /// Diagnoses running at once (one permit per record or batch).
@@ -46,6 +49,8 @@ pub enum StartupError {
     TokenFile(std::io::Error),
     #[error(transparent)]
     Models(#[from] ModelStoreError),
+    #[error(transparent)]
+    Machines(#[from] MachineStoreError),
     #[error(transparent)]
     Jobs(#[from] crate::jobs::JobError),
     #[error("data folder {path}: {source}")]
@@ -71,7 +76,7 @@ impl AppState {
             let path = path.clone();
             move |source| StartupError::DataDir { path, source }
         };
-        for dir in [config.data_dir.clone(), config.data_dir.join(RECORDINGS_DIR), config.data_dir.join(UPLOADS_DIR)] {
+        for dir in [config.data_dir.clone(), config.data_dir.join(UPLOADS_DIR)] {
             std::fs::create_dir_all(&dir).map_err(data_err(&dir))?;
         }
         // The data folder is this replica's own, so every scratch file in it belongs to a process that is gone.
@@ -96,12 +101,14 @@ impl AppState {
                 "no default model loaded: /readyz answers 503 until one is uploaded"
             ),
         }
-        let recordings = config.data_dir.join(RECORDINGS_DIR);
+        let quotas = Quotas { per_machine: config.machine_quota_bytes, total: config.recordings_quota_bytes };
+        let machines = Arc::new(MachineStore::open(&config.data_dir, quotas)?);
         let jobs = JobManagerBuilder::new(&config.data_dir)
             .workers(config.max_running_jobs)
             .max_queued(config.max_queued_jobs)
             .cpu_threads(config.job_threads)
-            .kind(TRAINING_SET_JOB, training_set::work(Arc::clone(&models), recordings))
+            .kind(TRAINING_SET_JOB, training_set::work(Arc::clone(&models), Arc::clone(&machines)))
+            .kind(COMMISSION_JOB, commission::work(Arc::clone(&models), Arc::clone(&machines)))
             .start()?;
         let threads = match config.diagnosis_threads {
             0 => std::thread::available_parallelism().map(|n| n.get()).unwrap_or(2),
@@ -125,6 +132,7 @@ impl AppState {
             metrics: Arc::new(Metrics::default()),
             jobs,
             models,
+            machines,
             cpu: Arc::new(cpu),
             poller: Arc::new(Poller::default()),
         };

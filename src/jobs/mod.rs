@@ -13,9 +13,10 @@
 //!   `failed` ("interrupted") at the next start, with its progress as last saved, and its partial output removed;
 //!   `queued` jobs are queued again. [`JobManager::shutdown`] asks running jobs to stop and waits for the workers
 //!   up to a deadline, so a job stopped by a shutdown records that itself.
-//! - Kinds are registered with the builder as functions of the JSON request; [`training_set`] is the service's one
-//!   kind, with its own request type and errors.
+//! - Kinds are registered with the builder as functions of the JSON request; [`training_set`] and [`commission`] are
+//!   the service's kinds, each with its own request type and errors.
 
+pub mod commission;
 mod persister;
 mod record;
 pub mod training_set;

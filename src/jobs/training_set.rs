@@ -1,24 +1,24 @@
 //! The training-set job: simulate a dataset from a preset or a spec in the job's folder, and optionally train a
 //! candidate model on it (installed as `candidate-<job id>`).
 //!
-//! A spec's real healthy recordings (`healthy[].file`) are relative names inside one folder, the service's
-//! `<data_dir>/recordings/`: an absolute path or a `..` is refused with one message that does not depend on
-//! whether such a file exists, so the route cannot be used to probe or read the server's files.
-
-use std::path::{Component, Path, PathBuf};
+//! A spec's real healthy recordings (`healthy[].file`) name recordings uploaded to a machine, as
+//! `"<machine id>/<recording name>"` (`PUT /v1/admin/machines/{id}/recordings/{name}`); the request never names a
+//! server path. Any other form - an absolute path, a `..`, a file name under the data folder - is refused with one
+//! message that does not depend on whether such a file exists, so the route cannot be used to probe or read the
+//! server's files. A recording's channel, rate and time range fill the source's fields the spec leaves out.
+use std::path::Path;
 use std::sync::Arc;
 
 use serde::{Deserialize, Serialize};
 
 use super::{JobContext, JobFn};
 use crate::dataset::{DatasetError, DatasetSpec, DatasetValidSpec};
+use crate::machine::MachineId;
+use crate::machine_store::{MachineStore, RecordingName};
 use crate::model_store::ModelStore;
 
 /// The kind of job that simulates a training set (and may train a candidate model on it).
 pub const TRAINING_SET_JOB: &str = "training_set";
-
-/// The folder of the data folder that healthy recordings are read from.
-pub const RECORDINGS_DIR: &str = "recordings";
 
 /// Most Bayesian-optimisation calls a job may ask for.
 pub const MAX_CALLS: u32 = 200;
@@ -59,10 +59,13 @@ pub enum TrainingSetRequestError {
     #[error("make_default is only allowed with train: true")]
     MakeDefaultWithoutTrain,
     #[error(
-        "{location} must be a relative name inside the service's recordings folder (SPALL_DATA_DIR/recordings), \
-         without '..' or a leading '/'"
+        "{location} must name a recording uploaded to a machine, as '<machine id>/<recording name>' (PUT \
+         /v1/admin/machines/{{id}}/recordings/{{name}}); paths on the server, including names under \
+         SPALL_DATA_DIR/recordings, are not read"
     )]
-    RecordingOutsideFolder { field: String, location: String },
+    NotAMachineRecording { field: String, location: String },
+    #[error("{location}: machine '{machine}' has no recording '{name}'")]
+    UnknownRecording { field: String, location: String, machine: String, name: String },
     #[error("{0}")]
     Spec(#[source] DatasetError),
 }
@@ -75,7 +78,8 @@ impl TrainingSetRequestError {
             TrainingSetRequestError::PresetOrSpec { .. } => "preset".into(),
             TrainingSetRequestError::Calls { .. } => "calls".into(),
             TrainingSetRequestError::MakeDefaultWithoutTrain => "make_default".into(),
-            TrainingSetRequestError::RecordingOutsideFolder { field, .. } => field.clone(),
+            TrainingSetRequestError::NotAMachineRecording { field, .. }
+            | TrainingSetRequestError::UnknownRecording { field, .. } => field.clone(),
             TrainingSetRequestError::Spec(DatasetError::Field { field, .. }) => format!("spec.{field}"),
             TrainingSetRequestError::Spec(DatasetError::UnknownPreset { .. }) => "preset".into(),
             TrainingSetRequestError::Spec(_) => "spec".into(),
@@ -96,8 +100,9 @@ impl TrainingSetRequest {
         serde_json::from_value(value).map_err(|e| TrainingSetRequestError::Schema { message: e.to_string() })
     }
 
-    /// The request's own fields first, then the spec it names, checked.
-    pub fn check(self) -> Result<CheckedTrainingSet, TrainingSetRequestError> {
+    /// The request's own fields first, then the spec it names, its healthy sources resolved to the machine
+    /// recordings they name (relative to `machines`' folder), checked.
+    pub fn check(self, machines: &MachineStore) -> Result<CheckedTrainingSet, TrainingSetRequestError> {
         if let Some(calls) = self.calls.filter(|c| !(1..=MAX_CALLS).contains(c)) {
             return Err(TrainingSetRequestError::Calls { calls });
         }
@@ -118,34 +123,60 @@ impl TrainingSetRequest {
         if let Some(seed) = self.seed {
             spec.seed = seed;
         }
-        for (index, source) in spec.healthy.iter().enumerate() {
-            if !is_plain_relative(&source.file) {
-                let (field, location) = match &self.preset {
-                    Some(name) => ("preset".to_string(), format!("healthy[{index}].file of preset '{name}'")),
-                    None => (format!("spec.healthy[{index}].file"), format!("spec.healthy[{index}].file")),
-                };
-                return Err(TrainingSetRequestError::RecordingOutsideFolder { field, location });
-            }
+        for (index, source) in spec.healthy.iter_mut().enumerate() {
+            let (field, location) = match &self.preset {
+                Some(name) => ("preset".to_string(), format!("healthy[{index}].file of preset '{name}'")),
+                None => (format!("spec.healthy[{index}].file"), format!("spec.healthy[{index}].file")),
+            };
+            resolve_recording(machines, source, field, location)?;
         }
         let spec = spec.check().map_err(TrainingSetRequestError::Spec)?;
         Ok(CheckedTrainingSet { request: self, spec })
     }
 }
 
-/// Only names that go down from a folder: no root, no drive, no `..`, no `.`.
-fn is_plain_relative(path: &Path) -> bool {
-    !path.as_os_str().is_empty() && path.components().all(|c| matches!(c, Component::Normal(_)))
+/// `"<machine>/<recording>"` with both names valid, or `None`.
+fn machine_recording(file: &Path) -> Option<(MachineId, RecordingName)> {
+    let text = file.to_str()?;
+    let (machine, name) = text.split_once('/')?;
+    Some((MachineId::new(machine).ok()?, RecordingName::new(name).ok()?))
 }
 
-/// The work of a training-set job: generate the set in the job's folder from healthy recordings in
-/// `recordings_dir`, then (when asked) train a candidate model on it and install it in `models`.
-pub fn work(models: Arc<ModelStore>, recordings_dir: PathBuf) -> JobFn {
+/// Point `source` at the machine recording it names (relative to the machines folder) and fill in what the
+/// recording knows and the source leaves out.
+fn resolve_recording(
+    machines: &MachineStore,
+    source: &mut crate::dataset::HealthySource,
+    field: String,
+    location: String,
+) -> Result<(), TrainingSetRequestError> {
+    let Some((machine, name)) = machine_recording(&source.file) else {
+        return Err(TrainingSetRequestError::NotAMachineRecording { field, location });
+    };
+    let info = machines.recording(&machine, &name).map_err(|_| TrainingSetRequestError::UnknownRecording {
+        field,
+        location,
+        machine: machine.to_string(),
+        name: name.to_string(),
+    })?;
+    source.file = machines.recording_relative_path(&machine, &info);
+    source.channel = source.channel.take().or(Some(info.channel.clone()));
+    source.sample_rate_hz = source.sample_rate_hz.or(Some(info.sample_rate_hz));
+    if source.start_s.is_none() && source.end_s.is_none() {
+        (source.start_s, source.end_s) = (Some(info.start_s), Some(info.end_s));
+    }
+    Ok(())
+}
+
+/// The work of a training-set job: generate the set in the job's folder from machine recordings, then (when
+/// asked) train a candidate model on it and install it in `models`.
+pub fn work(models: Arc<ModelStore>, machines: Arc<MachineStore>) -> JobFn {
     Arc::new(move |request: &serde_json::Value, ctx: &JobContext| {
-        let checked = TrainingSetRequest::from_json(request.clone())?.check()?;
+        let checked = TrainingSetRequest::from_json(request.clone())?.check(&machines)?;
         let out_dir = ctx.work_dir.join("dataset");
         let relative = ctx.work_dir_relative.join("dataset");
         let options = crate::dataset::GenerateOptions {
-            base_dir: recordings_dir.clone(),
+            base_dir: machines.root().to_path_buf(),
             out_dir: out_dir.clone(),
             shard: crate::dataset::Shard::WHOLE,
             threads: 0,
@@ -201,7 +232,9 @@ mod tests {
     use super::*;
 
     fn request(value: serde_json::Value) -> Result<CheckedTrainingSet, TrainingSetRequestError> {
-        TrainingSetRequest::from_json(value)?.check()
+        let dir = tempfile::tempdir().unwrap();
+        let store = MachineStore::open(dir.path(), crate::machine_store::Quotas { per_machine: 1, total: 1 }).unwrap();
+        TrainingSetRequest::from_json(value)?.check(&store)
     }
 
     #[test]
@@ -213,15 +246,16 @@ mod tests {
         assert_eq!(request(serde_json::json!({})).unwrap_err().field(), "preset");
         assert_eq!(request(serde_json::json!({"preset": "nope"})).unwrap_err().field(), "preset");
         assert_eq!(request(serde_json::json!({"train": "yes"})).unwrap_err().field(), "body");
+        // The preset's healthy record is a file name, which no longer names anything the service reads.
+        let err = request(serde_json::json!({"preset": "cwru-de"})).unwrap_err();
+        assert!(matches!(err, TrainingSetRequestError::NotAMachineRecording { .. }), "{err}");
     }
 
     #[test]
-    fn only_plain_relative_names_are_recordings() {
-        for good in ["a.mat", "machine-7/healthy.wav"] {
-            assert!(is_plain_relative(Path::new(good)), "{good}");
-        }
-        for bad in ["", "/etc/passwd", "../x.mat", "a/../../x.mat", "./a.mat", "/nonexistent"] {
-            assert!(!is_plain_relative(Path::new(bad)), "{bad}");
+    fn only_machine_recording_names_are_recordings() {
+        assert!(machine_recording(Path::new("pump-7/first-half")).is_some());
+        for bad in ["", "/etc/passwd", "../x.mat", "a/../../x.mat", "./a.mat", "pump-7/x.mat", "a/b/c", "normal.mat"] {
+            assert!(machine_recording(Path::new(bad)).is_none(), "{bad}");
         }
     }
 }

@@ -1,0 +1,335 @@
+//! The commission job: from a machine's description and its uploaded healthy recordings to a candidate model and
+//! its validation report, installed as `commission-<job id>` and recorded as the machine's candidate (not its
+//! default until promoted).
+//!
+//! The simulated set is derived from the machine: the built-in `cwru-de` design (two groups that differ in
+//! everything that does not define the fault) with the machine's bearing, operating speeds, fault classes and static
+//! load, every uploaded recording as a healthy source, at the machine's rate up to 12 kHz. It is trained with the
+//! recipe for simulated faults ([`crate::training::run::TrainOptions::for_simulated_faults`]). The report holds the
+//! training's leave-one-group-out scores, the recordings used, the chosen parameters and the wall time per phase.
+
+use std::sync::Arc;
+use std::time::Instant;
+
+use serde::{Deserialize, Serialize};
+
+use super::{JobContext, JobFn};
+use crate::dataset::{DatasetError, DatasetSpec, HealthySource, RecordPart};
+use crate::domain::FaultLabel;
+use crate::machine::{Machine, MachineId, OperatingSpeeds};
+use crate::machine_store::{MachineStore, RecordingInfo, COMMISSION_WINDOW_S as WINDOW_S};
+use crate::model_store::ModelStore;
+
+/// The kind of job that commissions a machine.
+pub const COMMISSION_JOB: &str = "commission";
+/// Most Bayesian-optimisation calls a commission may ask for.
+pub const MAX_CALLS: u32 = 200;
+/// Calls when the request gives none.
+pub const DEFAULT_CALLS: u32 = 20;
+/// Most worker threads a request may ask for.
+pub const MAX_THREADS: usize = 256;
+/// Highest analysis rate of the simulated set: the encoder's orders and the demodulation band of a ball bearing at
+/// industrial speeds sit well below 6 kHz.
+pub const MAX_ANALYSIS_RATE_HZ: f64 = 12_000.0;
+/// Most operating speeds simulated; a longer list is thinned evenly (its lowest and highest always kept).
+pub const MAX_SIMULATED_SPEEDS: usize = 8;
+
+/// The body of `POST /v1/admin/machines/{id}/commission`.
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CommissionBody {
+    #[serde(default)]
+    pub seed: Option<u64>,
+    #[serde(default)]
+    pub calls: Option<u32>,
+    /// Threads of the simulation (0 or absent: the job pool).
+    #[serde(default)]
+    pub threads: Option<usize>,
+}
+
+/// A commission job's request as kept in its record: the machine and the body.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CommissionRequest {
+    pub machine: MachineId,
+    #[serde(default)]
+    pub seed: Option<u64>,
+    #[serde(default)]
+    pub calls: Option<u32>,
+    #[serde(default)]
+    pub threads: Option<usize>,
+}
+
+impl CommissionRequest {
+    /// The request for `machine` with a body's fields.
+    pub fn new(machine: MachineId, body: CommissionBody) -> Self {
+        Self { machine, seed: body.seed, calls: body.calls, threads: body.threads }
+    }
+}
+
+/// Why a commission request is refused; [`CommissionRequestError::field`] names the field at fault.
+#[derive(Debug, thiserror::Error)]
+pub enum CommissionRequestError {
+    #[error("the request does not fit the schema: {message}")]
+    Schema { message: String },
+    #[error("calls must be between 1 and {MAX_CALLS}, got {calls}")]
+    Calls { calls: u32 },
+    #[error("threads must be between 0 and {MAX_THREADS}, got {threads}")]
+    Threads { threads: usize },
+    #[error("no machine with id '{machine}'")]
+    UnknownMachine { machine: String },
+    #[error(
+        "machine '{machine}' has no recordings: upload a healthy one first (PUT /v1/admin/machines/{machine}/recordings/{{name}})"
+    )]
+    NoRecordings { machine: String },
+    #[error("the simulated set derived from the machine is refused: {0}")]
+    Spec(#[source] DatasetError),
+}
+
+impl CommissionRequestError {
+    pub fn field(&self) -> &'static str {
+        match self {
+            CommissionRequestError::Schema { .. } => "body",
+            CommissionRequestError::Calls { .. } => "calls",
+            CommissionRequestError::Threads { .. } => "threads",
+            CommissionRequestError::UnknownMachine { .. } => "id",
+            CommissionRequestError::NoRecordings { .. } => "recordings",
+            CommissionRequestError::Spec(_) => "machine",
+        }
+    }
+}
+
+/// A request checked against the machine store: what a job runs.
+#[derive(Debug, Clone)]
+pub struct CheckedCommission {
+    pub request: CommissionRequest,
+    pub machine: Machine,
+    pub recordings: Vec<RecordingInfo>,
+    pub spec: crate::dataset::DatasetValidSpec,
+}
+
+impl CommissionRequest {
+    pub fn from_json(value: serde_json::Value) -> Result<Self, CommissionRequestError> {
+        serde_json::from_value(value).map_err(|e| CommissionRequestError::Schema { message: e.to_string() })
+    }
+
+    pub fn check(self, machines: &MachineStore) -> Result<CheckedCommission, CommissionRequestError> {
+        if let Some(calls) = self.calls.filter(|c| !(1..=MAX_CALLS).contains(c)) {
+            return Err(CommissionRequestError::Calls { calls });
+        }
+        if let Some(threads) = self.threads.filter(|t| *t > MAX_THREADS) {
+            return Err(CommissionRequestError::Threads { threads });
+        }
+        let unknown = || CommissionRequestError::UnknownMachine { machine: self.machine.to_string() };
+        let machine = machines.machine(&self.machine).map_err(|_| unknown())?;
+        let recordings = machines.recordings(&self.machine).map_err(|_| unknown())?;
+        if recordings.is_empty() {
+            return Err(CommissionRequestError::NoRecordings { machine: self.machine.to_string() });
+        }
+        let spec = commission_spec(&machine, machines, &recordings, self.seed)?;
+        Ok(CheckedCommission { request: self, machine, recordings, spec })
+    }
+}
+
+/// The speeds simulated: the listed ones (thinned to [`MAX_SIMULATED_SPEEDS`]), or a range's ends and middle.
+fn simulated_speeds(speeds: &OperatingSpeeds) -> Vec<f64> {
+    match speeds {
+        OperatingSpeeds::Listed(list) if list.len() <= MAX_SIMULATED_SPEEDS => list.iter().map(|s| s.rpm()).collect(),
+        OperatingSpeeds::Listed(list) => {
+            let last = list.len() - 1;
+            let mut picked: Vec<f64> =
+                (0..MAX_SIMULATED_SPEEDS).map(|i| list[i * last / (MAX_SIMULATED_SPEEDS - 1)].rpm()).collect();
+            picked.dedup();
+            picked
+        }
+        OperatingSpeeds::Range { low, high } => {
+            let mut picked = vec![low.rpm(), (low.rpm() + high.rpm()) / 2.0, high.rpm()];
+            picked.dedup();
+            picked
+        }
+    }
+}
+
+/// The simulated set for a machine (see the module docs), its healthy sources relative to the machines folder.
+fn commission_spec(
+    machine: &Machine,
+    machines: &MachineStore,
+    recordings: &[RecordingInfo],
+    seed: Option<u64>,
+) -> Result<crate::dataset::DatasetValidSpec, CommissionRequestError> {
+    let mut spec = DatasetSpec::preset("cwru-de").map_err(CommissionRequestError::Spec)?;
+    spec.name = format!("commission-{}", machine.id());
+    spec.seed = seed.unwrap_or(spec.seed);
+    spec.bearing = machine.params().bearing.clone();
+    spec.sample_rate_hz = machine.sample_rate().hz().min(MAX_ANALYSIS_RATE_HZ);
+    spec.healthy = recordings
+        .iter()
+        .map(|info| HealthySource {
+            file: machines.recording_relative_path(machine.id(), info),
+            channel: Some(info.channel.clone()),
+            sample_rate_hz: Some(info.sample_rate_hz),
+            rpm: info.rpm,
+            part: RecordPart::All,
+            start_s: Some(info.start_s),
+            end_s: Some(info.end_s),
+        })
+        .collect();
+    let speeds = simulated_speeds(machine.speeds());
+    let faults: Vec<FaultLabel> = machine.classes().iter().copied().filter(|c| *c != FaultLabel::Healthy).collect();
+    let loads = machine.params().static_load_n;
+    for (index, group) in spec.groups.iter_mut().enumerate() {
+        group.speeds_rpm.clone_from(&speeds);
+        group.faults.clone_from(&faults);
+        if let Some([low, high]) = loads {
+            group.static_loads_n = vec![if index == 0 { low } else { high }];
+        }
+    }
+    spec.check().map_err(CommissionRequestError::Spec)
+}
+
+/// What the job answers: the report and the candidate's id.
+#[derive(Debug, Serialize)]
+struct CommissionReport {
+    machine: String,
+    candidate_model_id: String,
+    /// The training's leave-one-group-out scores over the simulated groups.
+    cross_validation: serde_json::Value,
+    recordings: Vec<RecordingUsed>,
+    parameters: Parameters,
+    wall_time_s: WallTimes,
+    dataset: String,
+}
+
+#[derive(Debug, Serialize)]
+struct RecordingUsed {
+    name: String,
+    sha256: String,
+    rpm: f64,
+    sample_rate_hz: f64,
+    duration_s: f64,
+}
+
+#[derive(Debug, Serialize)]
+struct Parameters {
+    analysis_sample_rate_hz: f64,
+    window_s: f64,
+    speeds_rpm: Vec<f64>,
+    classes: Vec<FaultLabel>,
+    calls: u32,
+    seed: u64,
+    records: u64,
+}
+
+#[derive(Debug, Serialize)]
+struct WallTimes {
+    simulating: f64,
+    training: f64,
+    total: f64,
+}
+
+/// The work of a commission job.
+pub fn work(models: Arc<ModelStore>, machines: Arc<MachineStore>) -> JobFn {
+    Arc::new(move |request: &serde_json::Value, ctx: &JobContext| {
+        let started = Instant::now();
+        let checked = CommissionRequest::from_json(request.clone())?.check(&machines)?;
+        let out_dir = ctx.work_dir.join("dataset");
+        let relative = ctx.work_dir_relative.join("dataset");
+        let options = crate::dataset::GenerateOptions {
+            base_dir: machines.root().to_path_buf(),
+            out_dir: out_dir.clone(),
+            shard: crate::dataset::Shard::WHOLE,
+            threads: checked.request.threads.unwrap_or(0),
+        };
+        let cancel = ctx.cancel_flag();
+        let progress = |done, total| ctx.progress("simulating", done, total);
+        crate::dataset::generate(&checked.spec, &options, &progress, &cancel)?;
+        let simulated = started.elapsed().as_secs_f64();
+        let calls = checked.request.calls.unwrap_or(DEFAULT_CALLS);
+        ctx.progress("training", 0, u64::from(calls));
+        let train = crate::training::run::TrainOptions {
+            calls: calls as usize,
+            seed: checked.spec.seed,
+            window_s: WINDOW_S,
+            bearing: Some(checked.machine.bearing()),
+            rig: format!("machine {} (commission job {})", checked.machine.id(), ctx.id),
+            ..crate::training::run::TrainOptions::for_simulated_faults()
+        };
+        let trained = crate::training::run::train_from_manifests(
+            &[out_dir.join("manifest.csv")],
+            &train.check()?,
+            &|done, total| ctx.progress("training", done as u64, total as u64),
+            &cancel,
+        )?;
+        let id = format!("commission-{}", ctx.id);
+        let (model, _) = models.install(&id, &trained.to_bytes()?, false)?;
+        machines.add_candidate(checked.machine.id(), &id)?;
+        let total = started.elapsed().as_secs_f64();
+        let report = report(&checked, id, &model, calls, relative.display().to_string(), [simulated, total]);
+        Ok(serde_json::to_value(report)?)
+    })
+}
+
+fn report(
+    checked: &CheckedCommission,
+    candidate_model_id: String,
+    model: &crate::model_store::ModelSummary,
+    calls: u32,
+    dataset: String,
+    [simulated, total]: [f64; 2],
+) -> CommissionReport {
+    let recordings = checked
+        .recordings
+        .iter()
+        .map(|r| RecordingUsed {
+            name: r.name.to_string(),
+            sha256: r.sha256.clone(),
+            rpm: r.rpm,
+            sample_rate_hz: r.sample_rate_hz,
+            duration_s: r.duration_s,
+        })
+        .collect();
+    CommissionReport {
+        machine: checked.machine.id().to_string(),
+        candidate_model_id,
+        cross_validation: serde_json::to_value(&model.metadata.cross_validation).unwrap_or_default(),
+        recordings,
+        parameters: Parameters {
+            analysis_sample_rate_hz: checked.spec.sample_rate_hz,
+            window_s: WINDOW_S,
+            speeds_rpm: checked.spec.groups.first().map(|g| g.speeds_rpm.clone()).unwrap_or_default(),
+            classes: checked.machine.classes().to_vec(),
+            calls,
+            seed: checked.spec.seed,
+            records: checked.spec.record_count(),
+        },
+        wall_time_s: WallTimes { simulating: simulated, training: total - simulated, total },
+        dataset,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::domain::ShaftSpeed;
+
+    #[test]
+    fn speeds_are_thinned_keeping_both_ends() {
+        let rpm = |r: f64| ShaftSpeed::from_rpm(r).unwrap();
+        let many = OperatingSpeeds::Listed((1..=20).map(|i| rpm(f64::from(i) * 100.0)).collect());
+        let picked = simulated_speeds(&many);
+        assert_eq!((picked.len(), picked[0], picked[picked.len() - 1]), (MAX_SIMULATED_SPEEDS, 100.0, 2000.0));
+        let range = OperatingSpeeds::Range { low: rpm(600.0), high: rpm(1200.0) };
+        assert_eq!(simulated_speeds(&range), [600.0, 900.0, 1200.0]);
+    }
+
+    #[test]
+    fn request_fields_are_checked_before_the_machine() {
+        let dir = tempfile::tempdir().unwrap();
+        let store = MachineStore::open(dir.path(), crate::machine_store::Quotas { per_machine: 1, total: 1 }).unwrap();
+        let request = |value| CommissionRequest::from_json(value).and_then(|r| r.check(&store)).unwrap_err().field();
+        assert_eq!(request(serde_json::json!({"machine": "m", "calls": 0})), "calls");
+        assert_eq!(request(serde_json::json!({"machine": "m", "threads": 100000})), "threads");
+        assert_eq!(request(serde_json::json!({"machine": "m"})), "id");
+        assert_eq!(request(serde_json::json!({"machine": "m", "speed": 1})), "body");
+    }
+}
