@@ -31,6 +31,7 @@ servers:
 tags:
   - name: diagnosis
   - name: models
+  - name: machines
   - name: jobs
   - name: operations
 paths:
@@ -53,6 +54,7 @@ paths:
         - $ref: '#/components/parameters/ModelQuery'
         - $ref: '#/components/parameters/WindowQuery'
         - $ref: '#/components/parameters/IncludeQuery'
+        - $ref: '#/components/parameters/MachineQuery'
       requestBody:
         required: true
         content:
@@ -92,6 +94,7 @@ paths:
         the whole `SPALL_UPLOAD_SPACE_BYTES` is 413; one that does not fit in what other uploads leave free is 503.
       parameters:
         - $ref: '#/components/parameters/IncludeQuery'
+        - $ref: '#/components/parameters/MachineQuery'
       requestBody:
         required: true
         content:
@@ -144,7 +147,10 @@ paths:
     get:
       tags: [models]
       operationId: getModel
-      summary: One loaded model's metadata.
+      summary: One loaded model's metadata, or its file with `Accept - application/octet-stream`.
+      description: >-
+        With `application/octet-stream` acceptable and not preceded by JSON in `Accept`, the answer is the model file,
+        as from `/v1/models/{id}/file`.
       parameters:
         - $ref: '#/components/parameters/ModelId'
       responses:
@@ -154,6 +160,10 @@ paths:
             application/json:
               schema:
                 $ref: '#/components/schemas/ModelSummary'
+            application/octet-stream:
+              schema:
+                type: string
+                format: binary
         '400': { $ref: '#/components/responses/BadRequest' }
         '404': { $ref: '#/components/responses/NotFound' }
   /v1/admin/models/{id}:
@@ -303,6 +313,297 @@ paths:
         '403': { $ref: '#/components/responses/Forbidden' }
         '404': { $ref: '#/components/responses/NotFound' }
         '409': { $ref: '#/components/responses/Conflict' }
+  /v1/models/{id}/file:
+    get:
+      tags: [models]
+      operationId: getModelFile
+      summary: Download a loaded model as a `.spall` file.
+      description: The file is written from the model as it is served, so it is the one answering diagnoses.
+      parameters:
+        - $ref: '#/components/parameters/ModelId'
+      responses:
+        '200':
+          description: The model file.
+          content:
+            application/octet-stream:
+              schema:
+                type: string
+                format: binary
+        '400': { $ref: '#/components/responses/BadRequest' }
+        '404': { $ref: '#/components/responses/NotFound' }
+  /v1/machines:
+    get:
+      tags: [machines]
+      operationId: listMachines
+      summary: The machines described to the service.
+      responses:
+        '200':
+          description: The machines.
+          content:
+            application/json:
+              schema:
+                type: object
+                required: [machines]
+                properties:
+                  machines:
+                    type: array
+                    items: { $ref: '#/components/schemas/MachineView' }
+  /v1/machines/{id}:
+    get:
+      tags: [machines]
+      operationId: getMachine
+      summary: One machine's description, promoted model, candidates and recordings' count.
+      parameters:
+        - $ref: '#/components/parameters/MachineId'
+      responses:
+        '200':
+          description: The machine.
+          content:
+            application/json:
+              schema: { $ref: '#/components/schemas/MachineView' }
+        '400': { $ref: '#/components/responses/BadRequest' }
+        '404': { $ref: '#/components/responses/NotFound' }
+        '422': { $ref: '#/components/responses/Unprocessable' }
+  /v1/admin/machines/{id}:
+    put:
+      tags: [machines]
+      operationId: putMachine
+      summary: Describe a machine (create or replace).
+      description: |
+        The description as JSON (the fields of a machine TOML file). 201 when the machine is new, 200 when its
+        description was replaced (its recordings, candidates and promoted model stay); with `create_only=true` an
+        existing machine is 409. An `id` in the body that differs from the path's is 422. Stored under
+        `SPALL_DATA_DIR/machines/<id>/` (written atomically) and loaded at start.
+      security:
+        - adminToken: []
+      parameters:
+        - $ref: '#/components/parameters/MachineId'
+        - name: create_only
+          in: query
+          required: false
+          schema:
+            type: boolean
+      requestBody:
+        required: true
+        content:
+          application/json:
+            schema: { $ref: '#/components/schemas/Machine' }
+      responses:
+        '200':
+          description: The description was replaced.
+          content:
+            application/json:
+              schema: { $ref: '#/components/schemas/MachineView' }
+        '201':
+          description: The machine was created.
+          content:
+            application/json:
+              schema: { $ref: '#/components/schemas/MachineView' }
+        '400': { $ref: '#/components/responses/BadRequest' }
+        '401': { $ref: '#/components/responses/Unauthorized' }
+        '403': { $ref: '#/components/responses/Forbidden' }
+        '408': { $ref: '#/components/responses/Timeout' }
+        '409': { $ref: '#/components/responses/Conflict' }
+        '413': { $ref: '#/components/responses/TooLarge' }
+        '415': { $ref: '#/components/responses/UnsupportedMedia' }
+        '422': { $ref: '#/components/responses/Unprocessable' }
+    delete:
+      tags: [machines]
+      operationId: deleteMachine
+      summary: Remove a machine and its recordings.
+      description: >-
+        The machine's folder (description and recordings) is removed. Models commissioned for it stay loaded (their
+        metadata names the machine) until they are deleted with `DELETE /v1/admin/models/{id}`.
+      security:
+        - adminToken: []
+      parameters:
+        - $ref: '#/components/parameters/MachineId'
+      responses:
+        '204':
+          description: Removed.
+        '400': { $ref: '#/components/responses/BadRequest' }
+        '401': { $ref: '#/components/responses/Unauthorized' }
+        '403': { $ref: '#/components/responses/Forbidden' }
+        '404': { $ref: '#/components/responses/NotFound' }
+        '422': { $ref: '#/components/responses/Unprocessable' }
+  /v1/admin/machines/{id}/default-model:
+    put:
+      tags: [machines]
+      operationId: promoteModel
+      summary: Promote a loaded model to be the machine's default.
+      description: >-
+        From then on `POST /v1/diagnose?machine={id}` (and the batch route) use it unless a request names a `model`.
+        A machine nothing was promoted for uses the service's default model.
+      security:
+        - adminToken: []
+      parameters:
+        - $ref: '#/components/parameters/MachineId'
+      requestBody:
+        required: true
+        content:
+          application/json:
+            schema:
+              type: object
+              additionalProperties: false
+              required: [model]
+              properties:
+                model: { type: string, description: A loaded model's id. }
+      responses:
+        '200':
+          description: The machine, with its new default model.
+          content:
+            application/json:
+              schema: { $ref: '#/components/schemas/MachineView' }
+        '400': { $ref: '#/components/responses/BadRequest' }
+        '401': { $ref: '#/components/responses/Unauthorized' }
+        '403': { $ref: '#/components/responses/Forbidden' }
+        '404': { $ref: '#/components/responses/NotFound' }
+        '408': { $ref: '#/components/responses/Timeout' }
+        '413': { $ref: '#/components/responses/TooLarge' }
+        '415': { $ref: '#/components/responses/UnsupportedMedia' }
+        '422': { $ref: '#/components/responses/Unprocessable' }
+  /v1/admin/machines/{id}/commission:
+    post:
+      tags: [machines, jobs]
+      operationId: startCommission
+      summary: Start a job that commissions the machine from its recordings.
+      description: |
+        The job simulates a training set derived from the machine (its bearing, operating speeds, classes and static
+        load, every uploaded recording as the healthy class, at the machine's rate up to 12 kHz), trains a candidate
+        with the recipe for simulated faults, installs it as `commission-<job id>` (its metadata's `rig` names the
+        machine; it is not the default of anything until promoted) and answers the validation report: the training's
+        leave-one-group-out scores, the recordings used, the chosen parameters and the wall time per phase, with
+        `candidate_model_id`. An empty body takes every default. A machine without recordings is 409.
+      security:
+        - adminToken: []
+      parameters:
+        - $ref: '#/components/parameters/MachineId'
+      requestBody:
+        required: false
+        content:
+          application/json:
+            schema:
+              type: object
+              additionalProperties: false
+              properties:
+                seed: { type: integer, minimum: 0 }
+                calls: { type: integer, minimum: 1, maximum: 200, description: Bayesian-optimisation calls (default 20). }
+                threads: { type: integer, minimum: 0, maximum: 256, description: Simulation threads (0 - the job pool). }
+      responses:
+        '202':
+          description: Accepted; poll the job at `Location`.
+          headers:
+            Location:
+              schema:
+                type: string
+          content:
+            application/json:
+              schema: { $ref: '#/components/schemas/Job' }
+        '400': { $ref: '#/components/responses/BadRequest' }
+        '401': { $ref: '#/components/responses/Unauthorized' }
+        '403': { $ref: '#/components/responses/Forbidden' }
+        '404': { $ref: '#/components/responses/NotFound' }
+        '408': { $ref: '#/components/responses/Timeout' }
+        '409': { $ref: '#/components/responses/Conflict' }
+        '413': { $ref: '#/components/responses/TooLarge' }
+        '415': { $ref: '#/components/responses/UnsupportedMedia' }
+        '422': { $ref: '#/components/responses/Unprocessable' }
+        '429': { $ref: '#/components/responses/TooMany' }
+  /v1/machines/{id}/recordings:
+    get:
+      tags: [machines]
+      operationId: listRecordings
+      summary: A machine's healthy recordings.
+      parameters:
+        - $ref: '#/components/parameters/MachineId'
+      responses:
+        '200':
+          description: The recordings.
+          content:
+            application/json:
+              schema:
+                type: object
+                required: [recordings]
+                properties:
+                  recordings:
+                    type: array
+                    items: { $ref: '#/components/schemas/RecordingInfo' }
+        '400': { $ref: '#/components/responses/BadRequest' }
+        '404': { $ref: '#/components/responses/NotFound' }
+        '422': { $ref: '#/components/responses/Unprocessable' }
+  /v1/admin/machines/{id}/recordings/{name}:
+    put:
+      tags: [machines]
+      operationId: putRecording
+      summary: Upload a healthy recording of the machine (the file as the body).
+      description: |
+        Any format the readers know (.mat with the CWRU and Paderborn layouts, .wav, .csv, .npy). The query gives what
+        the file does not carry (`rpm`, `sample_rate_hz`, `channel`) and the part used (`start_s`, `end_s`), by the
+        operating point rule of `/v1/diagnose`. The body streams to disk within `SPALL_MAX_BODY_BYTES`, each chunk
+        reserved against `SPALL_MACHINE_QUOTA_BYTES` and `SPALL_RECORDINGS_QUOTA_BYTES` before it is written (413
+        says how many bytes are left; concurrent uploads cannot overshoot). Then it is checked, each failure a 422
+        naming its field: readable (`file`; an unknown kind is 415), finite, the part used at least 2 s (two windows
+        of the commission's 1 s training window), not silent, not clipped (the extreme value repeated on more than
+        0.1 % and at least 8 samples), a sample rate equal to or higher than the machine's (`sample_rate_hz`; a
+        higher one is resampled down), a speed within 1 % of the machine's speeds (`rpm`). It is stored with its
+        SHA-256 atomically: 201 new, 200 replaced.
+      security:
+        - adminToken: []
+      parameters:
+        - $ref: '#/components/parameters/MachineId'
+        - $ref: '#/components/parameters/RecordingName'
+        - { name: rpm, in: query, required: false, schema: { type: number, exclusiveMinimum: 0 } }
+        - { name: sample_rate_hz, in: query, required: false, schema: { type: number, exclusiveMinimum: 0 } }
+        - { name: channel, in: query, required: false, schema: { type: string } }
+        - { name: start_s, in: query, required: false, schema: { type: number, minimum: 0 } }
+        - { name: end_s, in: query, required: false, schema: { type: number, exclusiveMinimum: 0 } }
+      requestBody:
+        required: true
+        description: The file; a CSV file (no magic bytes) is sent as `text/csv`, every other format as octet-stream.
+        content:
+          application/octet-stream:
+            schema:
+              type: string
+              format: binary
+          text/csv:
+            schema:
+              type: string
+      responses:
+        '200':
+          description: The recording replaced one of the same name.
+          content:
+            application/json:
+              schema: { $ref: '#/components/schemas/RecordingInfo' }
+        '201':
+          description: The recording was stored.
+          content:
+            application/json:
+              schema: { $ref: '#/components/schemas/RecordingInfo' }
+        '400': { $ref: '#/components/responses/BadRequest' }
+        '401': { $ref: '#/components/responses/Unauthorized' }
+        '403': { $ref: '#/components/responses/Forbidden' }
+        '404': { $ref: '#/components/responses/NotFound' }
+        '408': { $ref: '#/components/responses/Timeout' }
+        '413': { $ref: '#/components/responses/TooLarge' }
+        '415': { $ref: '#/components/responses/UnsupportedMedia' }
+        '422': { $ref: '#/components/responses/Unprocessable' }
+    delete:
+      tags: [machines]
+      operationId: deleteRecording
+      summary: Remove a recording.
+      security:
+        - adminToken: []
+      parameters:
+        - $ref: '#/components/parameters/MachineId'
+        - $ref: '#/components/parameters/RecordingName'
+      responses:
+        '204':
+          description: Removed.
+        '400': { $ref: '#/components/responses/BadRequest' }
+        '401': { $ref: '#/components/responses/Unauthorized' }
+        '403': { $ref: '#/components/responses/Forbidden' }
+        '404': { $ref: '#/components/responses/NotFound' }
+        '422': { $ref: '#/components/responses/Unprocessable' }
   /healthz:
     get:
       tags: [operations]
@@ -441,6 +742,33 @@ components:
       schema:
         type: string
         pattern: '^[A-Za-z0-9_-][A-Za-z0-9_.-]{0,63}$'
+    MachineId:
+      name: id
+      in: path
+      required: true
+      description: 1-64 of `a-z`, `0-9` and `-`, starting with a letter or a digit.
+      example: cwru-de
+      schema:
+        type: string
+        pattern: '^[a-z0-9][a-z0-9-]{0,63}$'
+    RecordingName:
+      name: name
+      in: path
+      required: true
+      description: 1-64 of `a-z`, `0-9`, `-` and `_`, starting with a letter or a digit (a name, never a path).
+      example: first-half
+      schema:
+        type: string
+        pattern: '^[a-z0-9][a-z0-9_-]{0,63}$'
+    MachineQuery:
+      name: machine
+      in: query
+      required: false
+      description: >-
+        A machine's id: the request uses its promoted model (else the service's default) unless `model` is given,
+        and `machine_warnings` say where the record or the model differ from the machine.
+      schema:
+        type: string
     JobId:
       name: id
       in: path
@@ -464,12 +792,14 @@ components:
         application/json:
           schema: { $ref: '#/components/schemas/Error' }
     NotFound:
-      description: No such model, job or route.
+      description: No such model, job, machine, recording or route.
       content:
         application/json:
           schema: { $ref: '#/components/schemas/Error' }
     Conflict:
-      description: The request conflicts with the current state (deleting the default model, cancelling a finished job).
+      description: >-
+        The request conflicts with the current state (deleting the default model, cancelling a finished job, creating
+        a machine that exists, commissioning a machine without recordings).
       content:
         application/json:
           schema: { $ref: '#/components/schemas/Error' }
@@ -479,7 +809,7 @@ components:
         application/json:
           schema: { $ref: '#/components/schemas/Error' }
     TooLarge:
-      description: The body, a record or a batch is over a configured limit.
+      description: The body, a record, a batch or a disk quota is over a configured limit (the message says what is left).
       content:
         application/json:
           schema: { $ref: '#/components/schemas/Error' }
@@ -634,6 +964,15 @@ components:
             evidence. Empty when the record's band reaches none of them.
           items: { $ref: '#/components/schemas/LineEvidence' }
         evidence: { $ref: '#/components/schemas/Evidence' }
+        machine:
+          type: string
+          description: With `?machine=`, the machine's id.
+        machine_warnings:
+          type: array
+          description: >-
+            With `?machine=`, where the record or the model differ from the machine (absent when nothing does). A
+            record at another rate than the machine's is analysed as any other (resampled to the model's rate).
+          items: { $ref: '#/components/schemas/MachineWarning' }
     LineEvidence:
       type: object
       required: [line, order, hz, peak_to_background]
@@ -705,8 +1044,11 @@ components:
         spec:
           type: object
           description: >-
-            A dataset spec, the same fields as the TOML spec files. Its real healthy recordings (`healthy[].file`) are
-            relative names inside the service's `SPALL_DATA_DIR/recordings/` folder; an absolute path or `..` is 422.
+            A dataset spec, the same fields as the TOML spec files. Its real healthy recordings (`healthy[].file`) name
+            recordings uploaded to a machine, as `"<machine id>/<recording name>"`; any other form (a server path, a
+            name under `SPALL_DATA_DIR/recordings/`) is 422, as is a recording the machine does not have. A recording's
+            channel, rate and part fill in what the source leaves out. The built-in presets name a file, so a preset
+            with healthy recordings is 422 here: send its spec with machine recordings instead.
             The job's result names the set relative to the data folder (`dataset`, `manifest`:
             `jobs/<id>/dataset/manifest.csv`).
         train:
@@ -724,6 +1066,84 @@ components:
         seed:
           type: integer
           minimum: 0
+    Machine:
+      type: object
+      required: [id, bearing, sample_rate_hz]
+      description: A machine description; the same fields as a machine TOML file (mm and degrees).
+      properties:
+        id: { type: string, pattern: '^[a-z0-9][a-z0-9-]{0,63}$' }
+        description: { type: string, maxLength: 1024 }
+        bearing:
+          description: A preset name, `"Z,ball_mm,pitch_mm[,contact_deg]"`, or a table in mm and degrees.
+          oneOf:
+            - type: string
+            - type: object
+        speeds_rpm:
+          type: array
+          minItems: 1
+          maxItems: 64
+          items: { type: number, exclusiveMinimum: 0 }
+        speed_range_rpm:
+          type: array
+          minItems: 2
+          maxItems: 2
+          items: { type: number, exclusiveMinimum: 0 }
+        sample_rate_hz: { type: number, exclusiveMinimum: 0 }
+        classes:
+          type: array
+          items: { type: string, enum: [healthy, outer_race, inner_race, ball] }
+        sensor_angle_deg: { type: number, minimum: 0, maximum: 180 }
+        static_load_n:
+          type: array
+          minItems: 2
+          maxItems: 2
+          items: { type: number, exclusiveMinimum: 0 }
+        rig: { type: object }
+        rig_modes_hz:
+          type: array
+          items: { type: number, exclusiveMinimum: 0 }
+        sensor_unit: { type: string, enum: [g, m_s2] }
+        iso_group: { type: integer, minimum: 1, maximum: 4 }
+    MachineView:
+      type: object
+      required: [machine, candidates, recordings, recording_bytes, created_at, updated_at]
+      properties:
+        machine: { $ref: '#/components/schemas/Machine' }
+        default_model:
+          type: [string, 'null']
+          description: The promoted model `?machine=` diagnoses with; `null` - the service's default.
+        candidates:
+          type: array
+          description: Models commissioned for the machine, oldest first.
+          items: { type: string }
+        recordings: { type: integer, minimum: 0 }
+        recording_bytes: { type: integer, minimum: 0 }
+        created_at: { type: string }
+        updated_at: { type: string }
+    RecordingInfo:
+      type: object
+      required: [name, sha256, format, channel, sample_rate_hz, rpm, start_s, end_s, duration_s, bytes, uploaded_at]
+      properties:
+        name: { type: string }
+        sha256: { type: string, description: SHA-256 of the file as uploaded, hex. }
+        format: { type: string }
+        channel: { type: string }
+        sample_rate_hz: { type: number }
+        rpm: { type: number }
+        start_s: { type: number }
+        end_s: { type: number }
+        duration_s: { type: number, description: Length of the part used. }
+        bytes: { type: integer, minimum: 0 }
+        uploaded_at: { type: string }
+        file: { type: string, description: The stored file's name inside the machine's folder. }
+    MachineWarning:
+      type: object
+      required: [code, message]
+      properties:
+        code:
+          type: string
+          enum: [speed_outside_machine, sample_rate_differs_from_machine, bearing_mismatch]
+        message: { type: string }
     JobProgress:
       type: object
       required: [done, total, elapsed_s, phase]

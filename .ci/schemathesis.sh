@@ -50,7 +50,7 @@ base="http://127.0.0.1:$port"
 
 echo "== spall serve on $base"
 # Small limits keep generated bodies cheap; one job at a time and a short queue bound the background work that
-# generated training-set requests start.
+# generated training-set and commission requests start.
 SPALL_ADMIN_TOKEN="$token" "$bin" serve \
   --addr "127.0.0.1:$port" \
   --models-dir "$work/models" \
@@ -76,6 +76,25 @@ python3 -c "import urllib.request; urllib.request.urlopen('$base/readyz', timeou
   cat "$work/server.log" >&2
   exit 1
 }
+
+# A seeded machine with a healthy recording, so the machine routes (the ids in openapi.yaml's examples) are really
+# exercised - upload checks, promotion, commission - and not only refused as unknown.
+echo "== seeding machine cwru-de with tests/fixtures/cwru/normal_0_97.mat (first half)"
+python3 - "$base" "$token" "$root/tests/fixtures/cwru/normal_0_97.mat" <<'PY'
+import json, sys, urllib.request
+base, token, healthy = sys.argv[1:4]
+def put(path, body, content_type):
+    request = urllib.request.Request(base + path, data=body, method="PUT")
+    request.add_header("Authorization", "Bearer " + token)
+    request.add_header("Content-Type", content_type)
+    with urllib.request.urlopen(request, timeout=60) as response:
+        assert response.status in (200, 201), response.status
+machine = {"id": "cwru-de", "bearing": "6205-cwru-de", "speeds_rpm": [1797, 1772, 1750, 1730], "sample_rate_hz": 12000}
+put("/v1/admin/machines/cwru-de", json.dumps(machine).encode(), "application/json")
+with open(healthy, "rb") as f:
+    put("/v1/admin/machines/cwru-de/recordings/first-half?sample_rate_hz=48000&channel=X097_DE_time&end_s=2",
+        f.read(), "application/octet-stream")
+PY
 
 echo "== schemathesis"
 status=0

@@ -50,7 +50,7 @@ pub enum MachineStoreError {
          (a name, not a path)"
     )]
     BadRecordingName { name: String },
-    #[error("{scope} quota of {quota} bytes exceeded: {left} bytes are left ({setting})")]
+    #[error("{scope} quota of {quota} bytes exceeded: {left} bytes are left for this upload ({setting})")]
     Quota { scope: &'static str, quota: u64, left: u64, setting: &'static str },
     #[error("machine store: {what}: {source}")]
     Io { what: String, source: std::io::Error },
@@ -204,15 +204,16 @@ pub struct QuotaReservation {
 }
 
 impl QuotaReservation {
-    /// Reserve `more` bytes, or say how much is left.
+    /// Reserve `more` bytes, or say how many bytes the whole upload may take (what the others leave).
     pub fn grow(&mut self, more: u64) -> Result<(), MachineStoreError> {
         let mut inner = self.store.lock();
-        let total_used: u64 = inner.values().map(Entry::used).sum();
+        let total_others = inner.values().map(Entry::used).sum::<u64>().saturating_sub(self.bytes);
         let entry = inner.get_mut(&self.id).ok_or_else(|| MachineStoreError::NotFound { id: self.id.to_string() })?;
         let quotas = self.store.quotas;
-        let machine_left = quotas.per_machine.saturating_sub(entry.used());
-        let total_left = quotas.total.saturating_sub(total_used);
-        if more > machine_left {
+        let wanted = self.bytes + more;
+        let machine_left = quotas.per_machine.saturating_sub(entry.used().saturating_sub(self.bytes));
+        let total_left = quotas.total.saturating_sub(total_others);
+        if wanted > machine_left {
             return Err(MachineStoreError::Quota {
                 scope: "the machine's",
                 quota: quotas.per_machine,
@@ -220,7 +221,7 @@ impl QuotaReservation {
                 setting: "SPALL_MACHINE_QUOTA_BYTES",
             });
         }
-        if more > total_left {
+        if wanted > total_left {
             return Err(MachineStoreError::Quota {
                 scope: "the recordings' total",
                 quota: quotas.total,
@@ -229,7 +230,7 @@ impl QuotaReservation {
             });
         }
         entry.reserved += more;
-        self.bytes += more;
+        self.bytes = wanted;
         Ok(())
     }
 
@@ -701,7 +702,7 @@ mod tests {
         let mut first = store.reserve(&a).unwrap();
         first.grow(90).unwrap();
         let err = first.grow(20).unwrap_err();
-        assert!(matches!(err, MachineStoreError::Quota { left: 10, .. }), "{err}");
+        assert!(matches!(err, MachineStoreError::Quota { left: 100, .. }), "{err}");
         let mut second = store.reserve(&b).unwrap();
         let err = second.grow(70).unwrap_err();
         assert!(matches!(err, MachineStoreError::Quota { left: 60, setting: "SPALL_RECORDINGS_QUOTA_BYTES", .. }));

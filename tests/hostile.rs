@@ -353,33 +353,31 @@ async fn training_specs_cannot_name_server_paths() {
         messages.push(body["error"]["message"].as_str().unwrap().to_string());
     }
     assert!(messages.windows(2).all(|w| w[0] == w[1]), "the message depends on the path: {messages:?}");
-    // The shipped preset names its healthy record by file name only, so it is read from the recordings folder like
-    // any other relative name: without that recording there, its job fails naming it relative to the data folder.
+    // The shipped preset names its healthy record by file name, which names nothing the service reads.
     let response = c.post(&url).bearer_auth(TOKEN).json(&json!({"preset": "cwru-de"})).send().await.unwrap();
-    assert_eq!(response.status(), 202);
-    let location = response.headers()["location"].to_str().unwrap().to_string();
-    let job = wait_for_job(&c, &server.url(&location)).await;
-    assert_eq!(job["state"], "failed", "{job}");
-    assert!(job["error"].as_str().unwrap().contains("recordings/normal_0_97.mat"), "{job}");
+    let (status, body) = json_of(response).await;
+    assert_invalid(status, &body, "preset");
     let (status, body) =
         json_of(c.post(&url).bearer_auth(TOKEN).json(&json!({"preset": "cwru-de", "calls": 0})).send().await.unwrap())
             .await;
     assert_invalid(status, &body, "calls");
 
-    // A relative name is accepted; missing, the job fails naming it relative to the data folder.
-    let request = json!({"spec": spec_with_healthy("machine-7/missing.mat")});
-    let response = c.post(&url).bearer_auth(TOKEN).json(&request).send().await.unwrap();
-    assert_eq!(response.status(), 202);
-    let location = response.headers()["location"].to_str().unwrap().to_string();
-    let job = wait_for_job(&c, &server.url(&location)).await;
-    assert_eq!(job["state"], "failed", "{job}");
-    assert!(job["error"].as_str().unwrap().contains("recordings/machine-7/missing.mat"), "{job}");
-    // With the recording in the folder the job succeeds, and its result names the set by relative path.
-    let recordings = server.data_dir.path().join("recordings/machine-7");
-    std::fs::create_dir_all(&recordings).unwrap();
+    // A recording uploaded to a machine is what a spec names; one the machine does not have is a 422 at once.
+    let machine = json!({"id": "machine-7", "bearing": "6205-cwru-de", "speeds_rpm": [1797], "sample_rate_hz": 12000});
+    let put = c.put(server.url("/v1/admin/machines/machine-7")).bearer_auth(TOKEN).json(&machine);
+    assert_eq!(put.send().await.unwrap().status(), 201);
+    let request = json!({"spec": spec_with_healthy("machine-7/missing")});
+    let (status, body) = json_of(c.post(&url).bearer_auth(TOKEN).json(&request).send().await.unwrap()).await;
+    assert_invalid(status, &body, "spec.healthy[0].file");
+    let dir = tempfile::tempdir().unwrap();
+    let npy = dir.path().join("ok.npy");
     let healthy = synthetic_signal(FaultLabel::Healthy, 2.0, 9);
-    spall::formats::npy::write_npy(&recordings.join("ok.npy"), &healthy, spall::formats::npy::NpyDtype::F64).unwrap();
-    let request = json!({"spec": spec_with_healthy("machine-7/ok.npy")});
+    spall::formats::npy::write_npy(&npy, &healthy, spall::formats::npy::NpyDtype::F64).unwrap();
+    let upload = c.put(server.url("/v1/admin/machines/machine-7/recordings/ok?sample_rate_hz=12000&rpm=1797"));
+    let response = upload.bearer_auth(TOKEN).body(std::fs::read(&npy).unwrap()).send().await.unwrap();
+    assert_eq!(response.status(), 201);
+    // With the recording there the job succeeds, and its result names the set by relative path.
+    let request = json!({"spec": spec_with_healthy("machine-7/ok")});
     let response = c.post(&url).bearer_auth(TOKEN).json(&request).send().await.unwrap();
     let location = response.headers()["location"].to_str().unwrap().to_string();
     let job = wait_for_job(&c, &server.url(&location)).await;

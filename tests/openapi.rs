@@ -139,7 +139,7 @@ fn every_declared_route_is_documented_with_its_methods_and_nothing_more() {
 }
 
 fn concrete(template: &str) -> String {
-    template.replace("{id}", "probe-id")
+    template.replace("{id}", "probe-id").replace("{name}", "probe-name")
 }
 
 fn client() -> reqwest::Client {
@@ -219,6 +219,107 @@ async fn every_documented_operation_is_served_and_other_methods_get_405() {
         }
     }
     server.stop().await;
+}
+
+/// Machines, their recordings, promotion, commission and model download, each route answering its success and its
+/// errors as documented.
+async fn machine_routes(k: &mut Checker<'_>, s: &str, model: &[u8]) {
+    let machine = json!({"id": "m1", "bearing": "6205-cwru-de", "speeds_rpm": [RPM], "sample_rate_hz": FS_HZ});
+    let (p, g, l) = ("/v1/admin/machines/{id}", "/v1/machines/{id}", "/v1/machines");
+    let cases: Vec<(&str, u16, reqwest::RequestBuilder)> = vec![
+        (p, 201, k.req("put", s, "/v1/admin/machines/m1").bearer_auth(TOKEN).json(&machine)),
+        (p, 200, k.req("put", s, "/v1/admin/machines/m1").bearer_auth(TOKEN).json(&machine)),
+        (p, 409, k.req("put", s, "/v1/admin/machines/m1?create_only=true").bearer_auth(TOKEN).json(&machine)),
+        (p, 422, k.req("put", s, "/v1/admin/machines/m2").bearer_auth(TOKEN).json(&machine)),
+        (p, 422, k.req("put", s, "/v1/admin/machines/Bad").bearer_auth(TOKEN).json(&machine)),
+        (
+            p,
+            400,
+            k.req("put", s, "/v1/admin/machines/m1")
+                .bearer_auth(TOKEN)
+                .header("content-type", "application/json")
+                .body("{"),
+        ),
+        (p, 415, k.req("put", s, "/v1/admin/machines/m1").bearer_auth(TOKEN).body("{}")),
+        (p, 401, k.req("put", s, "/v1/admin/machines/m1").json(&machine)),
+        (g, 200, k.req("get", s, "/v1/machines/m1")),
+        (g, 404, k.req("get", s, "/v1/machines/nope")),
+        (l, 200, k.req("get", s, "/v1/machines")),
+    ];
+    for (template, expected, request) in cases {
+        let (status, answer) = k.check(template, request).await;
+        assert_eq!(status, expected, "{template}: {answer}");
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let npy = dir.path().join("healthy.npy");
+    spall::formats::npy::write_npy(
+        &npy,
+        &synthetic_signal(FaultLabel::Healthy, 2.0, 8),
+        spall::formats::npy::NpyDtype::F32,
+    )
+    .unwrap();
+    let npy = std::fs::read(npy).unwrap();
+    let (r, rl) = ("/v1/admin/machines/{id}/recordings/{name}", "/v1/machines/{id}/recordings");
+    let up = format!("/v1/admin/machines/m1/recordings/a?sample_rate_hz={FS_HZ}&rpm={RPM}");
+    let cases: Vec<(&str, u16, reqwest::RequestBuilder)> = vec![
+        (r, 201, k.req("put", s, &up).bearer_auth(TOKEN).body(npy.clone())),
+        (r, 200, k.req("put", s, &up).bearer_auth(TOKEN).body(npy.clone())),
+        (r, 422, k.req("put", s, &up.replace("rpm=", "rpm=9")).bearer_auth(TOKEN).body(npy.clone())),
+        (r, 415, k.req("put", s, &up.replace("/a?", "/b?")).bearer_auth(TOKEN).body(b"\x00\x01garbage".to_vec())),
+        (r, 404, k.req("put", s, &up.replace("/m1/", "/m9/")).bearer_auth(TOKEN).body(npy.clone())),
+        (r, 400, k.req("put", s, &format!("{up}&speed=1")).bearer_auth(TOKEN).body(npy.clone())),
+        (r, 413, k.req("put", s, &up).bearer_auth(TOKEN).body(vec![0u8; 450_000])),
+        (r, 401, k.req("put", s, &up).body(npy.clone())),
+        (rl, 200, k.req("get", s, "/v1/machines/m1/recordings")),
+        (rl, 404, k.req("get", s, "/v1/machines/nope/recordings")),
+    ];
+    for (template, expected, request) in cases {
+        let (status, answer) = k.check(template, request).await;
+        assert_eq!(status, expected, "{template}: {answer}");
+    }
+    let (d, c, f) =
+        ("/v1/admin/machines/{id}/default-model", "/v1/admin/machines/{id}/commission", "/v1/models/{id}/file");
+    let cases: Vec<(&str, u16, reqwest::RequestBuilder)> = vec![
+        (
+            d,
+            200,
+            k.req("put", s, "/v1/admin/machines/m1/default-model")
+                .bearer_auth(TOKEN)
+                .json(&json!({"model": "default"})),
+        ),
+        (
+            d,
+            404,
+            k.req("put", s, "/v1/admin/machines/m1/default-model").bearer_auth(TOKEN).json(&json!({"model": "nope"})),
+        ),
+        (d, 422, k.req("put", s, "/v1/admin/machines/m1/default-model").bearer_auth(TOKEN).json(&json!({"id": "x"}))),
+        (c, 422, k.req("post", s, "/v1/admin/machines/m1/commission").bearer_auth(TOKEN).json(&json!({"calls": 0}))),
+        (c, 404, k.req("post", s, "/v1/admin/machines/m9/commission").bearer_auth(TOKEN).json(&json!({}))),
+        (f, 200, k.req("get", s, "/v1/models/default/file")),
+        (f, 404, k.req("get", s, "/v1/models/nope/file")),
+    ];
+    for (template, expected, request) in cases {
+        let (status, answer) = k.check(template, request).await;
+        assert_eq!(status, expected, "{template}: {answer}");
+    }
+    let (status, job) = k.check(c, k.req("post", s, "/v1/admin/machines/m1/commission").bearer_auth(TOKEN)).await;
+    assert_eq!(status, 202, "{job}");
+    let cancel = format!("/v1/jobs/{}", job["id"].as_str().unwrap());
+    let (status, _) = k.check("/v1/jobs/{id}", k.req("delete", s, &cancel).bearer_auth(TOKEN)).await;
+    assert_eq!(status, 200);
+    let put = k.req("put", s, "/v1/admin/models/m1-model").bearer_auth(TOKEN).body(model.to_vec());
+    k.check("/v1/admin/models/{id}", put).await;
+    let cases: Vec<(&str, u16, reqwest::RequestBuilder)> = vec![
+        (r, 204, k.req("delete", s, "/v1/admin/machines/m1/recordings/a").bearer_auth(TOKEN)),
+        (r, 404, k.req("delete", s, "/v1/admin/machines/m1/recordings/a").bearer_auth(TOKEN)),
+        (r, 422, k.req("delete", s, "/v1/admin/machines/m1/recordings/..%2Fx").bearer_auth(TOKEN)),
+        (p, 204, k.req("delete", s, "/v1/admin/machines/m1").bearer_auth(TOKEN)),
+        (p, 404, k.req("delete", s, "/v1/admin/machines/m1").bearer_auth(TOKEN)),
+    ];
+    for (template, expected, request) in cases {
+        let (status, answer) = k.check(template, request).await;
+        assert_eq!(status, expected, "{template}: {answer}");
+    }
 }
 
 const SMALL_JOB_SPEC: &str = r#"{
@@ -364,6 +465,8 @@ async fn every_status_the_server_answers_is_documented_for_its_route() {
         let (status, answer) = k.check(template, request).await;
         assert_eq!(status, expected, "{template}: {answer}");
     }
+
+    machine_routes(&mut k, &s, &model).await;
 
     // Jobs.
     let t = "/v1/admin/training-sets";

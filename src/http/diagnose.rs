@@ -21,9 +21,11 @@ use super::extract::{
     caller_operating_point, check_samples, media_type, ApiBytes, ApiMultipart, ApiQuery, MediaType, Permitted,
 };
 use super::state::{AppState, UPLOADS_DIR, UPLOAD_PERMIT_BYTES};
+use crate::bearing::BearingGeometry;
 use crate::diagnosis::{diagnose, DiagnoseOptions, RecordDiagnosis};
 use crate::formats::operating_point::{check_window, CallerOperatingPoint, OperatingPoint, OperatingPointError};
 use crate::formats::{ReadLimits, ReadOptions};
+use crate::machine::Machine;
 use crate::model_store::ServedModel;
 
 /// Query parameters of `POST /v1/diagnose` (binary bodies carry every field here).
@@ -34,6 +36,8 @@ pub struct DiagnoseQuery {
     pub shaft_speed_rpm: Option<f64>,
     pub shaft_speed_hz: Option<f64>,
     pub model: Option<String>,
+    /// A machine's id: its default model, and its operating point checked (see [`MachineWarning`]).
+    pub machine: Option<String>,
     pub window_s: Option<f64>,
     pub include: Option<Include>,
 }
@@ -43,6 +47,7 @@ pub struct DiagnoseQuery {
 #[serde(deny_unknown_fields)]
 pub struct BatchQuery {
     pub include: Option<Include>,
+    pub machine: Option<String>,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
@@ -81,6 +86,80 @@ pub struct DiagnosisResponse {
     #[serde(flatten)]
     pub diagnosis: RecordDiagnosis,
     pub model: ModelRef,
+    /// With `?machine=`: the machine, and how the record and the model differ from its description.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub machine: Option<String>,
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub machine_warnings: Vec<MachineWarning>,
+}
+
+/// How a record or the model differs from the machine a request names.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum MachineWarningCode {
+    /// The record's speed is none of the machine's operating speeds (within 1 %).
+    SpeedOutsideMachine,
+    /// The record's rate differs from the machine's sensor rate (the record is analysed as any other, resampled to
+    /// the model's rate).
+    SampleRateDiffersFromMachine,
+    /// The model was trained for another bearing than the machine's.
+    BearingMismatch,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct MachineWarning {
+    pub code: MachineWarningCode,
+    pub message: String,
+}
+
+/// The machine a request names, and the model it answers with: the request's `model`, else the machine's promoted
+/// model, else the service's default.
+fn machine_and_model(
+    state: &AppState,
+    machine: Option<&str>,
+    model: Option<&str>,
+) -> Result<(Option<Machine>, Arc<ServedModel>), ApiError> {
+    let Some(id) = machine else { return Ok((None, state.models.get(model)?)) };
+    let id = super::machines::machine_id(id).map_err(|e| e.with_field("machine"))?;
+    let view = state.machines.get(&id).map_err(|e| ApiError::from(e).with_field("machine"))?;
+    let served = state.models.get(model.or(view.default_model.as_deref()))?;
+    Ok((Some(view.machine), served))
+}
+
+/// The warnings of a record diagnosed at `op` by `model` for `machine`.
+fn machine_warnings(machine: &Machine, model: &ServedModel, op: &OperatingPoint) -> Vec<MachineWarning> {
+    use crate::formats::operating_point::{RATE_TOLERANCE, RPM_TOLERANCE};
+    let mut warnings = Vec::new();
+    let id = machine.id();
+    if !machine.speeds().contains(op.shaft, RPM_TOLERANCE) {
+        warnings.push(MachineWarning {
+            code: MachineWarningCode::SpeedOutsideMachine,
+            message: format!("{:.1} rpm is none of machine {id}'s operating speeds", op.shaft.rpm()),
+        });
+    }
+    let (rate, machine_rate) = (op.sample_rate.hz(), machine.sample_rate().hz());
+    if (rate - machine_rate).abs() > RATE_TOLERANCE * machine_rate {
+        warnings.push(MachineWarning {
+            code: MachineWarningCode::SampleRateDiffersFromMachine,
+            message: format!("the record's {rate} Hz differs from machine {id}'s sensor rate {machine_rate} Hz"),
+        });
+    }
+    if !same_bearing(model.model.metadata.bearing, machine.bearing()) {
+        warnings.push(MachineWarning {
+            code: MachineWarningCode::BearingMismatch,
+            message: format!("model {} was trained for another bearing than machine {id}'s", model.id),
+        });
+    }
+    warnings
+}
+
+/// Equal within a relative 1e-6 (a preset and its numbers in mm are one bearing).
+fn same_bearing(a: BearingGeometry, b: BearingGeometry) -> bool {
+    let near = |x: f64, y: f64| (x - y).abs() <= 1e-6 * x.abs().max(y.abs()).max(1e-12);
+    a.rolling_elements() == b.rolling_elements()
+        && near(a.ball_diameter_m(), b.ball_diameter_m())
+        && near(a.pitch_diameter_m(), b.pitch_diameter_m())
+        && (a.contact_angle_rad() - b.contact_angle_rad()).abs() <= 1e-6
 }
 
 fn model_ref(model: &ServedModel) -> ModelRef {
@@ -156,7 +235,7 @@ pub async fn diagnose_record(
         }
     };
     check_samples(&input.samples, max_samples)?;
-    let model = state.models.get(input.model.as_deref())?;
+    let (machine, model) = machine_and_model(&state, query.machine.as_deref(), input.model.as_deref())?;
     let op = OperatingPoint::resolve(None, None, &input.caller)?;
     op.check_window(input.window_s.unwrap_or(model.model.metadata.training.window_s))?;
     let served = Arc::clone(&model);
@@ -166,7 +245,13 @@ pub async fn diagnose_record(
         state.run_cpu(move || diagnose(&served.model, &samples, op.sample_rate, op.shaft, options)).await??;
     drop(permit);
     state.metrics.record_diagnosis(diagnosis.label.as_str());
-    Ok(Json(DiagnosisResponse { diagnosis, model: model_ref(&model) }))
+    let machine_warnings = machine.as_ref().map(|m| machine_warnings(m, &model, &op)).unwrap_or_default();
+    Ok(Json(DiagnosisResponse {
+        diagnosis,
+        model: model_ref(&model),
+        machine: machine.map(|m| m.id().to_string()),
+        machine_warnings,
+    }))
 }
 
 fn binary_samples(body: &[u8], max_samples: usize) -> Result<Vec<f64>, ApiError> {
@@ -271,13 +356,14 @@ pub async fn diagnose_files(
         return Err(ApiError::invalid("file", "the batch has no file parts"));
     }
     let (caller, given) = caller_operating_point(batch.fields.sample_rate_hz, batch.fields.shaft_speed_rpm, None)?;
-    let model = state.models.get(batch.fields.model.as_deref())?;
+    let (machine, model) = machine_and_model(&state, query.machine.as_deref(), batch.fields.model.as_deref())?;
     if let Some((shaft, unit)) = given.shaft {
         // A form speed too slow for the window is wrong for every file (one stating its own speed would disagree).
         check_window(shaft, unit, batch.fields.window_s.unwrap_or(model.model.metadata.training.window_s))?;
     }
     let job = BatchJob {
         model: Arc::clone(&model),
+        machine,
         caller,
         fields: batch.fields.clone(),
         max_samples: state.config.max_samples,
@@ -390,6 +476,7 @@ async fn stream_to_scratch(
 /// What every file of a batch is diagnosed with.
 struct BatchJob {
     model: Arc<ServedModel>,
+    machine: Option<Machine>,
     caller: CallerOperatingPoint,
     fields: BatchFields,
     max_samples: usize,
@@ -405,8 +492,15 @@ impl BatchJob {
             .par_iter()
             .enumerate()
             .map(|(index, (name, path))| match self.diagnose_file(path, name) {
-                Ok(diagnosis) => {
-                    let diagnosis = Some(DiagnosisResponse { diagnosis, model: model_ref(&self.model) });
+                Ok((diagnosis, op)) => {
+                    let machine_warnings =
+                        self.machine.as_ref().map(|m| machine_warnings(m, &self.model, &op)).unwrap_or_default();
+                    let diagnosis = Some(DiagnosisResponse {
+                        diagnosis,
+                        model: model_ref(&self.model),
+                        machine: self.machine.as_ref().map(|m| m.id().to_string()),
+                        machine_warnings,
+                    });
                     (BatchEntry { index, file: name.to_string(), diagnosis, error: None }, None)
                 }
                 Err(e) => {
@@ -422,7 +516,7 @@ impl BatchJob {
         })
     }
 
-    fn diagnose_file(&self, path: &Path, name: &str) -> Result<RecordDiagnosis, ApiError> {
+    fn diagnose_file(&self, path: &Path, name: &str) -> Result<(RecordDiagnosis, OperatingPoint), ApiError> {
         let limits = ReadLimits { max_samples: self.max_samples, ..ReadLimits::default() };
         let bytes = crate::formats::read_file_bytes(path, &limits)?;
         let opts = ReadOptions { channel: self.fields.channel.clone(), limits };
@@ -440,6 +534,6 @@ impl BatchJob {
         check_samples(&recording.samples, self.max_samples)?;
         op.check_window(self.fields.window_s.unwrap_or(self.model.model.metadata.training.window_s))?;
         let options = DiagnoseOptions { window_s: self.fields.window_s, include_evidence: self.include_evidence };
-        Ok(diagnose(&self.model.model, &recording.samples, op.sample_rate, op.shaft, options)?)
+        Ok((diagnose(&self.model.model, &recording.samples, op.sample_rate, op.shaft, options)?, op))
     }
 }

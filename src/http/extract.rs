@@ -22,6 +22,8 @@ pub enum MediaType {
     Json,
     OctetStream,
     Multipart,
+    /// A CSV recording (a format without magic bytes).
+    Csv,
 }
 
 impl MediaType {
@@ -30,6 +32,7 @@ impl MediaType {
             MediaType::Json => "application/json",
             MediaType::OctetStream => "application/octet-stream",
             MediaType::Multipart => "multipart/form-data",
+            MediaType::Csv => "text/csv",
         }
     }
 }

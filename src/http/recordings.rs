@@ -11,7 +11,7 @@ use std::sync::Arc;
 
 use axum::body::{Body, HttpBody};
 use axum::extract::State;
-use axum::http::StatusCode;
+use axum::http::{HeaderMap, StatusCode};
 use axum::response::{IntoResponse, Response};
 use axum::Json;
 use serde::Serialize;
@@ -19,7 +19,7 @@ use sha2::{Digest, Sha256};
 use tokio::io::AsyncWriteExt;
 
 use super::error::ApiError;
-use super::extract::{ApiPath, ApiQuery};
+use super::extract::{media_type, ApiPath, ApiQuery, MediaType};
 use super::machines::machine_id;
 use super::state::AppState;
 use crate::formats::ReadLimits;
@@ -44,16 +44,19 @@ pub async fn put_recording(
     State(state): State<AppState>,
     ApiPath((id, name)): ApiPath<(String, String)>,
     ApiQuery(query): ApiQuery<RecordingQuery>,
+    headers: HeaderMap,
     body: Body,
 ) -> Result<Response, ApiError> {
     let id = machine_id(&id)?;
     let name = RecordingName::new(&name)?;
+    // A CSV file has no magic bytes: its Content-Type says what it is; other formats are known by their bytes.
+    let media = media_type(&headers, &[MediaType::OctetStream, MediaType::Csv], Some(MediaType::OctetStream))?;
     let machine = state.machines.machine(&id)?;
     let mut reservation = state.machines.reserve(&id)?;
     let streamed = stream_to_scratch(&state, &id, body, &mut reservation).await?;
     let limits = ReadLimits { max_samples: state.config.max_samples, ..ReadLimits::default() };
     let path = streamed.file.to_path_buf();
-    let file_name = name.to_string();
+    let file_name = if media == MediaType::Csv { format!("{name}.csv") } else { name.to_string() };
     let checked = state
         .run_cpu(move || {
             let bytes = crate::formats::read_file_bytes(&path, &limits)?;
