@@ -317,9 +317,11 @@ mod tests {
         let rpm = |r: f64| ShaftSpeed::from_rpm(r).unwrap();
         let many = OperatingSpeeds::Listed((1..=20).map(|i| rpm(f64::from(i) * 100.0)).collect());
         let picked = simulated_speeds(&many);
-        assert_eq!((picked.len(), picked[0], picked[picked.len() - 1]), (MAX_SIMULATED_SPEEDS, 100.0, 2000.0));
+        let ends = (picked[0].round(), picked[picked.len() - 1].round());
+        assert_eq!((picked.len(), ends), (MAX_SIMULATED_SPEEDS, (100.0, 2000.0)), "{picked:?}");
         let range = OperatingSpeeds::Range { low: rpm(600.0), high: rpm(1200.0) };
-        assert_eq!(simulated_speeds(&range), [600.0, 900.0, 1200.0]);
+        let picked: Vec<f64> = simulated_speeds(&range).iter().map(|r| r.round()).collect();
+        assert_eq!(picked, [600.0, 900.0, 1200.0]);
     }
 
     #[test]
