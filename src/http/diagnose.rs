@@ -27,9 +27,11 @@ use super::extract::{
     caller_operating_point, check_samples, media_type, ApiBytes, ApiMultipart, ApiQuery, MediaType, Permitted,
 };
 use super::state::{AppState, UPLOADS_DIR, UPLOAD_PERMIT_BYTES};
+use crate::bearing::BearingGeometry;
 use crate::diagnosis::{diagnose, DiagnoseOptions, EvidenceScope, RecordDiagnosis};
 use crate::formats::operating_point::{check_window, CallerOperatingPoint, OperatingPoint, OperatingPointError};
 use crate::formats::{ReadLimits, ReadOptions};
+use crate::machine::Machine;
 use crate::model_store::ServedModel;
 use crate::severity::{AccelerationUnit, IsoGroup, SeverityInputs};
 
@@ -41,6 +43,9 @@ pub struct DiagnoseQuery {
     pub shaft_speed_rpm: Option<f64>,
     pub shaft_speed_hz: Option<f64>,
     pub model: Option<String>,
+    /// A machine's id: its default model, its sensor unit and group, and its operating point checked (see
+    /// [`MachineWarning`]).
+    pub machine: Option<String>,
     pub window_s: Option<f64>,
     pub include: Option<Include>,
     pub window: Option<usize>,
@@ -56,6 +61,7 @@ pub struct BatchQuery {
     pub window: Option<usize>,
     pub units: Option<String>,
     pub iso_group: Option<String>,
+    pub machine: Option<String>,
 }
 
 /// What an answer carries beside the diagnosis.
@@ -108,7 +114,8 @@ impl AnswerOptions {
         &self,
         title: &str,
         mut diagnosis: RecordDiagnosis,
-        model: &ServedModel,
+        served: &Served,
+        op: &OperatingPoint,
     ) -> Result<DiagnosisResponse, ApiError> {
         let plot = match self.include {
             Some(Include::Plot) => {
@@ -118,7 +125,15 @@ impl AnswerOptions {
             }
             _ => None,
         };
-        Ok(DiagnosisResponse { diagnosis, plot, model: model_ref(model) })
+        let machine_warnings =
+            served.machine.as_ref().map(|m| machine_warnings(m, &served.model, op)).unwrap_or_default();
+        Ok(DiagnosisResponse {
+            diagnosis,
+            plot,
+            model: model_ref(&served.model),
+            machine: served.machine.as_ref().map(|m| m.id().to_string()),
+            machine_warnings,
+        })
     }
 }
 
@@ -165,7 +180,95 @@ pub struct DiagnosisResponse {
     #[serde(skip_serializing_if = "Option::is_none")]
     pub plot: Option<String>,
     pub model: ModelRef,
+    /// With `?machine=`: the machine, and how the record and the model differ from its description.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub machine: Option<String>,
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub machine_warnings: Vec<MachineWarning>,
 }
+
+/// How a record or the model differs from the machine a request names.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum MachineWarningCode {
+    /// The record's speed is none of the machine's operating speeds (within 1 %).
+    SpeedOutsideMachine,
+    /// The record's rate differs from the machine's sensor rate (the record is analysed as any other, resampled to
+    /// the model's rate).
+    SampleRateDiffersFromMachine,
+    /// The model was trained for another bearing than the machine's.
+    BearingMismatch,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct MachineWarning {
+    pub code: MachineWarningCode,
+    pub message: String,
+}
+
+/// The machine a request names, and the model it answers with: the request's `model`, else the machine's promoted
+/// model, else the service's default.
+fn machine_and_model(state: &AppState, machine: Option<&str>, model: Option<&str>) -> Result<Served, ApiError> {
+    let Some(id) = machine else { return Ok(Served { machine: None, model: state.models.get(model)? }) };
+    let id = super::machines::machine_id(id).map_err(|e| e.with_field("machine"))?;
+    let view = state.machines.get(&id).map_err(|e| ApiError::from(e).with_field("machine"))?;
+    let model = state.models.get(model.or(view.default_model.as_deref()))?;
+    Ok(Served { machine: Some(view.machine), model })
+}
+
+/// The model a request is answered with, and the machine it named.
+#[derive(Clone)]
+struct Served {
+    machine: Option<Machine>,
+    model: Arc<ServedModel>,
+}
+
+impl AnswerOptions {
+    /// The machine's sensor unit and group fill what the request's query left out.
+    fn for_machine(mut self, machine: Option<&Machine>) -> Self {
+        if let Some(m) = machine {
+            self.severity = self.severity.or(SeverityInputs::new(m.params().sensor_unit, m.params().iso_group));
+        }
+        self
+    }
+}
+
+/// The warnings of a record diagnosed at `op` by `model` for `machine`.
+fn machine_warnings(machine: &Machine, model: &ServedModel, op: &OperatingPoint) -> Vec<MachineWarning> {
+    use crate::formats::operating_point::{RATE_TOLERANCE, RPM_TOLERANCE};
+    let mut warnings = Vec::new();
+    let id = machine.id();
+    if !machine.speeds().contains(op.shaft, RPM_TOLERANCE) {
+        warnings.push(MachineWarning {
+            code: MachineWarningCode::SpeedOutsideMachine,
+            message: format!("{:.1} rpm is none of machine {id}'s operating speeds", op.shaft.rpm()),
+        });
+    }
+    let (rate, machine_rate) = (op.sample_rate.hz(), machine.sample_rate().hz());
+    if (rate - machine_rate).abs() > RATE_TOLERANCE * machine_rate {
+        warnings.push(MachineWarning {
+            code: MachineWarningCode::SampleRateDiffersFromMachine,
+            message: format!("the record's {rate} Hz differs from machine {id}'s sensor rate {machine_rate} Hz"),
+        });
+    }
+    if !same_bearing(model.model.metadata.bearing, machine.bearing()) {
+        warnings.push(MachineWarning {
+            code: MachineWarningCode::BearingMismatch,
+            message: format!("model {} was trained for another bearing than machine {id}'s", model.id),
+        });
+    }
+    warnings
+}
+
+/// Equal within a relative 1e-6 (a preset and its numbers in mm are one bearing).
+fn same_bearing(a: BearingGeometry, b: BearingGeometry) -> bool {
+    let near = |x: f64, y: f64| (x - y).abs() <= 1e-6 * x.abs().max(y.abs()).max(1e-12);
+    a.rolling_elements() == b.rolling_elements()
+        && near(a.ball_diameter_m(), b.ball_diameter_m())
+        && near(a.pitch_diameter_m(), b.pitch_diameter_m())
+        && (a.contact_angle_rad() - b.contact_angle_rad()).abs() <= 1e-6
+}
+
 
 fn model_ref(model: &ServedModel) -> ModelRef {
     ModelRef {
@@ -243,20 +346,20 @@ pub async fn diagnose_record(
         }
     };
     check_samples(&input.samples, max_samples)?;
-    let model = state.models.get(input.model.as_deref())?;
+    let served = machine_and_model(&state, query.machine.as_deref(), input.model.as_deref())?;
+    let answer = answer.for_machine(served.machine.as_ref());
     let op = OperatingPoint::resolve(None, None, &input.caller)?;
-    op.check_window(input.window_s.unwrap_or(model.model.metadata.training.window_s))?;
-    let served = Arc::clone(&model);
+    op.check_window(input.window_s.unwrap_or(served.model.model.metadata.training.window_s))?;
     let options = answer.diagnose_options(input.window_s);
     let samples = input.samples;
     let answered = state
         .run_cpu(move || -> Result<RecordAnswer, ApiError> {
-            let diagnosis = diagnose(&served.model, &samples, op.sample_rate, op.shaft, options)?;
+            let diagnosis = diagnose(&served.model.model, &samples, op.sample_rate, op.shaft, options)?;
             if answer.svg {
                 let svg = crate::plot::diagnosis_svg(RECORD_TITLE, &diagnosis).map_err(ApiError::internal)?;
                 return Ok(RecordAnswer::Svg(diagnosis.label, svg));
             }
-            Ok(RecordAnswer::Json(Box::new(answer.response(RECORD_TITLE, diagnosis, &served)?)))
+            Ok(RecordAnswer::Json(Box::new(answer.response(RECORD_TITLE, diagnosis, &served, &op)?)))
         })
         .await??;
     drop(permit);
@@ -386,13 +489,14 @@ pub async fn diagnose_files(
         return Err(ApiError::invalid("file", "the batch has no file parts"));
     }
     let (caller, given) = caller_operating_point(batch.fields.sample_rate_hz, batch.fields.shaft_speed_rpm, None)?;
-    let model = state.models.get(batch.fields.model.as_deref())?;
+    let served = machine_and_model(&state, query.machine.as_deref(), batch.fields.model.as_deref())?;
+    let answer = answer.for_machine(served.machine.as_ref());
     if let Some((shaft, unit)) = given.shaft {
         // A form speed too slow for the window is wrong for every file (one stating its own speed would disagree).
-        check_window(shaft, unit, batch.fields.window_s.unwrap_or(model.model.metadata.training.window_s))?;
+        check_window(shaft, unit, batch.fields.window_s.unwrap_or(served.model.model.metadata.training.window_s))?;
     }
     let job = BatchJob {
-        model: Arc::clone(&model),
+        served,
         caller,
         fields: batch.fields.clone(),
         max_samples: state.config.max_samples,
@@ -504,7 +608,7 @@ async fn stream_to_scratch(
 
 /// What every file of a batch is diagnosed with.
 struct BatchJob {
-    model: Arc<ServedModel>,
+    served: Served,
     caller: CallerOperatingPoint,
     fields: BatchFields,
     max_samples: usize,
@@ -553,9 +657,10 @@ impl BatchJob {
             api
         })?;
         check_samples(&recording.samples, self.max_samples)?;
-        op.check_window(self.fields.window_s.unwrap_or(self.model.model.metadata.training.window_s))?;
+        let model = &self.served.model.model;
+        op.check_window(self.fields.window_s.unwrap_or(model.metadata.training.window_s))?;
         let options = self.answer.diagnose_options(self.fields.window_s);
-        let diagnosis = diagnose(&self.model.model, &recording.samples, op.sample_rate, op.shaft, options)?;
-        self.answer.response(name, diagnosis, &self.model)
+        let diagnosis = diagnose(model, &recording.samples, op.sample_rate, op.shaft, options)?;
+        self.answer.response(name, diagnosis, &self.served, &op)
     }
 }
