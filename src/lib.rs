@@ -55,6 +55,7 @@
 pub mod bearing;
 pub mod classifier;
 pub mod cli;
+pub mod commission;
 pub mod dataset;
 pub mod diagnosis;
 pub mod domain;

@@ -199,6 +199,18 @@ pub struct ModelMetadata {
     pub rig: String,
     pub training: TrainingSummary,
     pub cross_validation: CrossValidationScores,
+    /// The machine a commissioned model is for and its validation report (`spall commission`); absent otherwise.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub commission: Option<CommissionRecord>,
+}
+
+/// What a commissioned model records of its commissioning: the machine as described and the validation report
+/// (`crate::commission::CommissionReport` as JSON: the report's type lives above this module).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CommissionRecord {
+    pub machine: crate::machine::MachineParams,
+    pub report: serde_json::Value,
 }
 
 impl ModelMetadata {
@@ -222,6 +234,7 @@ impl ModelMetadata {
             rig: rig.into(),
             training,
             cross_validation,
+            commission: None,
         }
     }
 
