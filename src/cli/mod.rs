@@ -4,6 +4,7 @@
 //! comes back as an `anyhow::Error` whose chain says which file, field or value was wrong, printed to stderr with a
 //! non-zero exit.
 
+mod commission;
 mod signal;
 mod train;
 
@@ -52,6 +53,8 @@ pub enum Command {
     Train(train::TrainArgs),
     /// Score a model on manifests: accuracy, balanced accuracy, confusion matrix, per group, rpm and file.
     Evaluate(train::EvaluateArgs),
+    /// Commission a machine: its description and healthy recordings in, a validated model and report out.
+    Commission(commission::CommissionArgs),
     /// Model files.
     #[command(subcommand)]
     Model(train::ModelCommand),
@@ -241,6 +244,7 @@ pub fn run(cli: Cli, out: &mut dyn Write) -> anyhow::Result<()> {
         Command::Train(args) => train::train(&args, out),
         Command::Evaluate(args) => train::evaluate(&args, out),
         Command::Model(command) => train::model(&command, out),
+        Command::Commission(args) => commission::commission(&args, out),
     }
 }
 
