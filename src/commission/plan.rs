@@ -70,6 +70,19 @@ pub fn choose_rate(machine: &Machine, healthy: &[ReadHealthy]) -> Result<RateCho
     let orders = machine.bearing().characteristic_orders();
     let highest_envelope_hz = needed_order(&orders, machine.classes()) * machine.speeds().highest().hz();
     if highest_envelope_hz * RATE_OVER_BAND > sample_rate_hz {
+        // Name the recording when a healthy recording is what bounds the rate.
+        if let Some((index, h)) = healthy.iter().enumerate().find(|(_, h)| h.rate.hz() == sample_rate_hz) {
+            return Err(CommissionError::Healthy {
+                index,
+                file: h.source.name(),
+                field: "sample_rate_hz",
+                message: format!(
+                    "{sample_rate_hz} Hz cannot hold the highest envelope line the model reads \
+                     ({highest_envelope_hz:.0} Hz at the top speed); it needs at least {:.0} Hz",
+                    highest_envelope_hz * RATE_OVER_BAND
+                ),
+            });
+        }
         return Err(CommissionError::RateTooLow { sample_rate_hz, highest_envelope_hz });
     }
     let bound = if sample_rate_hz == band_rate_hz {
@@ -166,5 +179,83 @@ pub(super) fn training_source(healthy: &ReadHealthy) -> HealthySource {
         part: RecordPart::All,
         start_s: Some(start_s),
         end_s: Some(end_s),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::commission::HealthyRecording;
+    use crate::domain::{SampleRate, ShaftSpeed};
+    use crate::machine::MachineParams;
+
+    fn machine(extra: &str) -> Machine {
+        let text = format!(
+            "id = \"m\"\nbearing = \"6205-cwru-de\"\nspeeds_rpm = [1797, 1730]\nsample_rate_hz = 51200\n{extra}"
+        );
+        MachineParams::from_toml("m.toml", &text).unwrap().check().unwrap()
+    }
+
+    fn healthy(rate_hz: f64) -> ReadHealthy {
+        let rate = SampleRate::new(rate_hz).unwrap();
+        #[allow(clippy::cast_possible_truncation, reason = "a test's whole number of samples")]
+        let len = (4.0 * rate_hz) as usize;
+        ReadHealthy {
+            source: HealthyRecording {
+                path: "normal.mat".into(),
+                channel: None,
+                rpm: 1796.0,
+                sample_rate_hz: Some(rate_hz),
+                start_s: None,
+                end_s: None,
+            },
+            rate,
+            shaft: ShaftSpeed::from_rpm(1796.0).unwrap(),
+            samples: (0..len).map(|i| (i as f64).sin()).collect(),
+            offset_s: 0.0,
+            training_len: len * 7 / 10,
+        }
+    }
+
+    #[test]
+    fn the_rate_is_the_lowest_of_sensor_recordings_and_resonances() {
+        let sensor = choose_rate(&machine(""), &[healthy(51_200.0)]).unwrap();
+        assert_eq!(sensor.band_rate_hz, (RATE_OVER_BAND * 2.0 * sensor.highest_mode_hz / 100.0).ceil() * 100.0);
+        assert_eq!(sensor.sample_rate_hz, sensor.band_rate_hz.min(51_200.0));
+        let by_recording = choose_rate(&machine(""), &[healthy(12_000.0)]).unwrap();
+        assert_eq!(by_recording.sample_rate_hz, 12_000.0);
+        assert!(by_recording.reason.contains("slowest healthy recording"), "{}", by_recording.reason);
+        let by_modes = choose_rate(&machine("rig_modes_hz = [1000]"), &[healthy(48_000.0)]).unwrap();
+        assert_eq!(by_modes.sample_rate_hz, 5_200.0, "2.56 x 2 x 1000 Hz, rounded up to 100 Hz");
+        assert!(by_modes.reason.contains("resonance"), "{}", by_modes.reason);
+        match choose_rate(&machine(""), &[healthy(200.0)]) {
+            Err(CommissionError::Healthy { field: "sample_rate_hz", index: 0, .. }) => {}
+            other => panic!("{other:?}"),
+        }
+    }
+
+    #[test]
+    fn the_planned_spec_checks_and_puts_outer_race_spalls_inside_and_outside_the_load_zone() {
+        let machine = machine("");
+        let read = [healthy(48_000.0)];
+        let rate = choose_rate(&machine, &read).unwrap();
+        let spec = dataset_spec(&machine, &read, &rate, 7, 1.0, 2);
+        let valid = spec.check().unwrap();
+        assert_eq!(valid.sample_rate().hz(), rate.sample_rate_hz);
+        for group in &spec.groups {
+            assert_eq!(group.speeds_rpm, [1730.0, 1797.0]);
+            let positions: Vec<[f64; 2]> = group.outer_race_positions().iter().map(|d| [d.low(), d.high()]).collect();
+            assert_eq!(positions, OUTER_RACE_POSITIONS_DEG);
+        }
+        // Per group: outer race 2 positions x 2 speeds x 9 sizes x 2, inner race 2 x 9 x 2, and 48 healthy.
+        assert_eq!(valid.record_count(), 2 * (72 + 36 + 48));
+        assert_eq!(spec.healthy[0].end_s, Some(2.8));
+        let ranged = dataset_spec(&machine_with_range(), &read, &rate, 7, 1.0, 1);
+        assert_eq!(ranged.groups[0].speeds_rpm, [600.0, 900.0, 1200.0]);
+    }
+
+    fn machine_with_range() -> Machine {
+        let text = "id = \"m\"\nbearing = \"6205-cwru-de\"\nspeed_range_rpm = [600, 1200]\nsample_rate_hz = 51200";
+        MachineParams::from_toml("m.toml", text).unwrap().check().unwrap()
     }
 }

@@ -74,11 +74,14 @@ struct HeldOut {
     line: Option<f64>,
 }
 
+/// Each fault class's characteristic-line values (peak over background), one per record.
+pub type ClassLines = BTreeMap<FaultLabel, Vec<f64>>;
+
 /// The model on every fault record of the held-out simulated set: recall per class and span, and the class lines.
 pub fn held_out_simulated(
     model: &ModelFile,
     manifest_path: &Path,
-) -> Result<(Vec<RecallRow>, BTreeMap<FaultLabel, Vec<f64>>), CommissionError> {
+) -> Result<(Vec<RecallRow>, ClassLines), CommissionError> {
     let manifest = Manifest::load(manifest_path).map_err(crate::training::run::RunError::from)?;
     let faults: Vec<_> = manifest.entries.iter().filter(|e| e.label != FaultLabel::Healthy).collect();
     let answers: Vec<HeldOut> = faults
@@ -101,7 +104,7 @@ pub fn held_out_simulated(
         })
         .collect::<Result<_, CommissionError>>()?;
     let mut rows: BTreeMap<(FaultLabel, u64), (f64, usize, usize)> = BTreeMap::new();
-    let mut lines: BTreeMap<FaultLabel, Vec<f64>> = BTreeMap::new();
+    let mut lines = ClassLines::new();
     for a in &answers {
         let row = rows.entry((a.class, a.span_deg.to_bits())).or_insert((a.span_deg, 0, 0));
         row.1 += a.windows;
@@ -134,7 +137,7 @@ pub fn geometric_mean(values: &[f64]) -> f64 {
 /// Per fault class of the model: its line on the held-out simulated records against the real healthy recordings.
 pub fn line_to_background(
     classes: &[FaultLabel],
-    simulated: &BTreeMap<FaultLabel, Vec<f64>>,
+    simulated: &ClassLines,
     healthy: &[RecordDiagnosis],
 ) -> Vec<LineToBackground> {
     classes
