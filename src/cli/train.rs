@@ -88,6 +88,10 @@ pub struct EvaluateArgs {
     pub sample_rate_hz: Option<f64>,
     #[arg(long)]
     pub threads: Option<usize>,
+    /// Score the model even on manifests whose `geometry` or `bearing` column names another bearing than the
+    /// model's (by default such a manifest is refused: the model would read its lines at the wrong orders).
+    #[arg(long = "allow-other-bearing")]
+    pub allow_other_bearing: bool,
 }
 
 #[derive(Debug, clap::Subcommand)]
@@ -310,6 +314,9 @@ fn write_files(s: &mut String, r: &EvaluationReport) {
 
 pub fn evaluate(args: &EvaluateArgs, out: &mut dyn Write) -> anyhow::Result<()> {
     let model = crate::model_file::load(&args.model)?;
+    if !args.allow_other_bearing {
+        check_bearings(&model.metadata.bearing, &args.data)?;
+    }
     let opts = EvaluateOptions { window_s: args.window_s, target_sample_rate_hz: args.sample_rate_hz };
     let cancel = AtomicBool::new(false);
     let report = with_threads(args.threads, || {
@@ -319,6 +326,34 @@ pub fn evaluate(args: &EvaluateArgs, out: &mut dyn Write) -> anyhow::Result<()> 
     if let Some(path) = &args.json {
         let json = serde_json::to_vec_pretty(&report)?;
         std::fs::write(path, json).with_context(|| format!("writing {}", path.display()))?;
+    }
+    Ok(())
+}
+
+/// Refuse a manifest row that states another bearing than the model's.
+fn check_bearings(model_bearing: &crate::bearing::BearingGeometry, manifests: &[PathBuf]) -> anyhow::Result<()> {
+    for path in manifests {
+        let manifest = crate::formats::manifest::Manifest::load(path)?;
+        for entry in &manifest.entries {
+            let Some(bearing) = manifest.entry_bearing(entry)? else { continue };
+            if crate::diagnosis::bearings_differ(model_bearing, &bearing) {
+                anyhow::bail!(
+                    "{}: line {}: the row's bearing ({} elements, ball {:.2} mm, pitch {:.2} mm, contact {:.1} deg) \
+                     is not the model's ({} elements, ball {:.2} mm, pitch {:.2} mm, contact {:.1} deg); give \
+                     --allow-other-bearing to score it anyway",
+                    path.display(),
+                    entry.line,
+                    bearing.rolling_elements(),
+                    bearing.ball_diameter_mm(),
+                    bearing.pitch_diameter_mm(),
+                    bearing.contact_angle_deg(),
+                    model_bearing.rolling_elements(),
+                    model_bearing.ball_diameter_mm(),
+                    model_bearing.pitch_diameter_mm(),
+                    model_bearing.contact_angle_deg()
+                );
+            }
+        }
     }
     Ok(())
 }

@@ -20,6 +20,7 @@
 //! the aggregate and one more field of [`RecordDiagnosis`].
 
 mod aggregate;
+mod bearing_check;
 mod error;
 mod evidence;
 mod plan;
@@ -32,6 +33,7 @@ use std::collections::BTreeMap;
 use serde::Serialize;
 
 pub use aggregate::WindowDiagnosis;
+pub use bearing_check::{bearing_mismatch, bearings_differ, BEARING_ORDER_TOLERANCE};
 pub use error::DiagnosisError;
 pub use evidence::{Evidence, LineEvidence, EVIDENCE_BACKGROUND_ORDERS, EVIDENCE_TOLERANCE, MAX_EVIDENCE_POINTS};
 pub use plan::MIN_BINS_PER_BAND;

@@ -22,11 +22,13 @@ pub enum WarningCode {
     Clipping,
     /// The record is all zeros.
     Silent,
+    /// The caller's bearing is not the model's (see [`super::bearing_mismatch`]).
+    BearingMismatch,
 }
 
 impl WarningCode {
     /// Every code, in the order the variants are declared.
-    pub const ALL: [WarningCode; 7] = [
+    pub const ALL: [WarningCode; 8] = [
         WarningCode::Decimated,
         WarningCode::TailNotDiagnosed,
         WarningCode::ShorterThanWindow,
@@ -34,6 +36,7 @@ impl WarningCode {
         WarningCode::SampleRateOutsideTraining,
         WarningCode::Clipping,
         WarningCode::Silent,
+        WarningCode::BearingMismatch,
     ];
 
     /// The name the code is serialised as.
@@ -46,6 +49,7 @@ impl WarningCode {
             WarningCode::SampleRateOutsideTraining => "sample_rate_outside_training",
             WarningCode::Clipping => "clipping",
             WarningCode::Silent => "silent",
+            WarningCode::BearingMismatch => "bearing_mismatch",
         }
     }
 }
@@ -85,7 +89,8 @@ mod tests {
                 "speed_outside_training",
                 "sample_rate_outside_training",
                 "clipping",
-                "silent"
+                "silent",
+                "bearing_mismatch"
             ]
         );
         for code in WarningCode::ALL {
