@@ -215,3 +215,33 @@ fn the_full_spec_reads_back_and_checks() {
         assert_eq!(serde_json::from_value::<ContactLaw>(json).unwrap(), law);
     }
 }
+
+/// A machine description with every field set, written out field by field so that a new field does not compile
+/// until it is added here (and then fails the test below until it is documented).
+fn machine() -> spall::machine::MachineParams {
+    spall::machine::MachineParams {
+        id: "pump-7".into(),
+        description: Some("cooling water pump".into()),
+        bearing: BearingSpec::Text("6205-cwru-de".into()),
+        speeds_rpm: Some(vec![600.0, 900.0]),
+        speed_range_rpm: Some([600.0, 1200.0]),
+        sample_rate_hz: 51_200.0,
+        classes: Some(vec![FaultLabel::Healthy, FaultLabel::OuterRace]),
+        sensor_angle_deg: Some(90.0),
+        static_load_n: Some([300.0, 600.0]),
+        rig: Some(RigParams::default()),
+        rig_modes_hz: Some(vec![1800.0]),
+        sensor_unit: Some(spall::severity::AccelerationUnit::G),
+        iso_group: Some(spall::severity::IsoGroup::MediumRigid),
+    }
+}
+
+#[test]
+fn every_field_of_the_machine_description_is_documented() {
+    let machine = serde_json::to_value(machine()).unwrap();
+    let top: Vec<String> = machine.as_object().unwrap().keys().cloned().collect();
+    assert_eq!(top.len(), 13, "every optional field is set: {top:?}");
+    assert_documented("Machine description", top);
+    let classes = FaultLabel::ALL.iter().map(text_of);
+    assert_values_named("Machine description", classes);
+}
