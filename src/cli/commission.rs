@@ -58,12 +58,8 @@ pub fn commission(args: &CommissionArgs, out: &mut dyn Write) -> anyhow::Result<
         .with_context(|| format!("machine description {}", args.machine.display()))?;
     let manifest = Manifest::load(&args.healthy)?;
     let healthy = commission::from_manifest(&manifest)?;
-    let spec = args
-        .spec
-        .as_ref()
-        .map(|path| DatasetSpec::load(path).map(|(spec, _)| spec))
-        .transpose()
-        .context("--spec")?;
+    let spec =
+        args.spec.as_ref().map(|path| DatasetSpec::load(path).map(|(spec, _)| spec)).transpose().context("--spec")?;
     let params = CommissionParams {
         seed: args.seed,
         calls: args.calls,

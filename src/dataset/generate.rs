@@ -17,7 +17,7 @@ use crate::formats::npy::{write_npy, NpyDtype};
 use crate::simulation::{add_white_noise, mix_with_healthy, SimulationError};
 
 /// Extra manifest columns, in order.
-pub const EXTRA_COLUMNS: [&str; 21] = [
+pub const EXTRA_COLUMNS: [&str; 22] = [
     "record",
     "source",
     "fault_location",
@@ -39,6 +39,7 @@ pub const EXTRA_COLUMNS: [&str; 21] = [
     "healthy_file",
     "healthy_start_s",
     "seed",
+    "geometry",
 ];
 
 /// Settings of one generation run besides the spec.
@@ -170,8 +171,13 @@ impl Run<'_> {
     fn make(&self, record: &PlannedRecord) -> Result<MadeRecord, DatasetError> {
         // A fresh stream for the record's run-time draws, separate from the planning draws.
         let mut rng = record_rng(self.spec.seed ^ 0x005e_ed0f_5a11, record.index);
-        let mut columns =
-            RecordColumns { record: record.index, seed: self.spec.seed, snr_db: record.snr_db, ..Default::default() };
+        let mut columns = RecordColumns {
+            record: record.index,
+            seed: self.spec.seed,
+            snr_db: record.snr_db,
+            geometry: geometry_text(self.spec.bearing()),
+            ..Default::default()
+        };
         let (signal, rpm) = match &record.kind {
             RecordKind::Simulated(plan) => (self.simulated(record, plan, &mut rng, &mut columns)?, plan.nuisance.rpm),
             RecordKind::RealHealthy => self.real_healthy(record, &mut rng, &mut columns),
@@ -260,6 +266,8 @@ impl Run<'_> {
 struct RecordColumns {
     record: u64,
     seed: u64,
+    /// The bearing, so that training on the manifest needs no `--geometry`.
+    geometry: String,
     snr_db: f64,
     source: &'static str,
     fault: Option<FaultColumns>,
@@ -292,7 +300,7 @@ struct HealthyColumns {
 
 impl RecordColumns {
     /// Each column of [`EXTRA_COLUMNS`] with its value, in order; "" where a record has none.
-    fn cells(&self) -> [(&'static str, String); 21] {
+    fn cells(&self) -> [(&'static str, String); 22] {
         let fault = |value: fn(&FaultColumns) -> String| self.fault.as_ref().map(value).unwrap_or_default();
         let nuisance = |value: fn(&Nuisance) -> f64| fault_text(&self.fault, |f| value(&f.nuisance));
         let healthy = self.healthy.as_ref();
@@ -321,8 +329,21 @@ impl RecordColumns {
             ("healthy_file", healthy.map(|h| h.file.clone()).unwrap_or_default()),
             ("healthy_start_s", healthy.map(|h| h.start_s.to_string()).unwrap_or_default()),
             ("seed", self.seed.to_string()),
+            ("geometry", self.geometry.clone()),
         ]
     }
+}
+
+/// A bearing as a manifest's `geometry` column writes it: `Z,ball_mm,pitch_mm,contact_deg` (what
+/// [`crate::bearing::BearingGeometry::parse`] reads back).
+fn geometry_text(bearing: crate::bearing::BearingGeometry) -> String {
+    format!(
+        "{},{},{},{}",
+        bearing.rolling_elements(),
+        bearing.ball_diameter_mm(),
+        bearing.pitch_diameter_mm(),
+        bearing.contact_angle_deg()
+    )
 }
 
 fn fault_text(fault: &Option<FaultColumns>, value: impl Fn(&FaultColumns) -> f64) -> String {
@@ -337,5 +358,16 @@ mod tests {
     fn every_column_is_written_in_the_manifest_order() {
         let names: Vec<&str> = RecordColumns::default().cells().iter().map(|(name, _)| *name).collect();
         assert_eq!(names, EXTRA_COLUMNS);
+    }
+
+    #[test]
+    fn the_geometry_column_reads_back_as_the_bearing() {
+        for name in crate::bearing::BearingGeometry::preset_names() {
+            let bearing = crate::bearing::BearingGeometry::preset(name).unwrap();
+            let back = crate::bearing::BearingGeometry::parse(&geometry_text(bearing)).unwrap();
+            assert_eq!(back.rolling_elements(), bearing.rolling_elements(), "{name}");
+            assert!((back.pitch_diameter_m() - bearing.pitch_diameter_m()).abs() < 1e-15, "{name}");
+            assert!((back.ball_diameter_m() - bearing.ball_diameter_m()).abs() < 1e-15, "{name}");
+        }
     }
 }
