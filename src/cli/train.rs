@@ -91,6 +91,10 @@ pub struct EvaluateArgs {
     /// Also draw the window confusion matrix (counts and row percentages) as an SVG to this file.
     #[arg(long = "plot-confusion")]
     pub plot_confusion: Option<PathBuf>,
+    /// Score the model even on manifests whose `geometry` or `bearing` column names another bearing than the
+    /// model's (by default such a manifest is refused: the model would read its lines at the wrong orders).
+    #[arg(long = "allow-other-bearing")]
+    pub allow_other_bearing: bool,
 }
 
 #[derive(Debug, clap::Subcommand)]
@@ -313,6 +317,9 @@ fn write_files(s: &mut String, r: &EvaluationReport) {
 
 pub fn evaluate(args: &EvaluateArgs, out: &mut dyn Write) -> anyhow::Result<()> {
     let model = crate::model_file::load(&args.model)?;
+    if !args.allow_other_bearing {
+        check_bearings(&model.metadata.bearing, &args.data)?;
+    }
     let opts = EvaluateOptions { window_s: args.window_s, target_sample_rate_hz: args.sample_rate_hz };
     let cancel = AtomicBool::new(false);
     let report = with_threads(args.threads, || {
@@ -342,6 +349,34 @@ fn confusion_picture(args: &EvaluateArgs, report: &EvaluationReport) -> anyhow::
     );
     let title = format!("confusion matrix: {}", args.model.display());
     Ok(crate::plot::ConfusionFigure::new(title, subtitle, classes, counts)?.render())
+}
+
+/// Refuse a manifest row that states another bearing than the model's.
+fn check_bearings(model_bearing: &crate::bearing::BearingGeometry, manifests: &[PathBuf]) -> anyhow::Result<()> {
+    for path in manifests {
+        let manifest = crate::formats::manifest::Manifest::load(path)?;
+        for entry in &manifest.entries {
+            let Some(bearing) = manifest.entry_bearing(entry)? else { continue };
+            if crate::diagnosis::bearings_differ(model_bearing, &bearing) {
+                anyhow::bail!(
+                    "{}: line {}: the row's bearing ({} elements, ball {:.2} mm, pitch {:.2} mm, contact {:.1} deg) \
+                     is not the model's ({} elements, ball {:.2} mm, pitch {:.2} mm, contact {:.1} deg); give \
+                     --allow-other-bearing to score it anyway",
+                    path.display(),
+                    entry.line,
+                    bearing.rolling_elements(),
+                    bearing.ball_diameter_mm(),
+                    bearing.pitch_diameter_mm(),
+                    bearing.contact_angle_deg(),
+                    model_bearing.rolling_elements(),
+                    model_bearing.ball_diameter_mm(),
+                    model_bearing.pitch_diameter_mm(),
+                    model_bearing.contact_angle_deg()
+                );
+            }
+        }
+    }
+    Ok(())
 }
 
 pub fn model(command: &ModelCommand, out: &mut dyn Write) -> anyhow::Result<()> {

@@ -22,6 +22,7 @@
 //! the aggregate and one more field of [`RecordDiagnosis`].
 
 mod aggregate;
+mod bearing_check;
 mod error;
 mod evidence;
 mod plan;
@@ -35,6 +36,7 @@ use std::collections::BTreeMap;
 use serde::Serialize;
 
 pub use aggregate::WindowDiagnosis;
+pub use bearing_check::{bearing_mismatch, bearings_differ, BEARING_ORDER_TOLERANCE};
 pub use error::DiagnosisError;
 pub use evidence::{
     Evidence, EvidenceScope, LineEvidence, LineFeatureEvidence, EVIDENCE_BACKGROUND_ORDERS, EVIDENCE_TOLERANCE,

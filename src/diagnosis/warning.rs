@@ -27,11 +27,13 @@ pub enum WarningCode {
     /// The severity could not be computed for this record (too short for the band's low edge, a rate below its
     /// high edge).
     SeverityNotComputed,
+    /// The caller's bearing is not the model's (see [`super::bearing_mismatch`]).
+    BearingMismatch,
 }
 
 impl WarningCode {
     /// Every code, in the order the variants are declared.
-    pub const ALL: [WarningCode; 9] = [
+    pub const ALL: [WarningCode; 10] = [
         WarningCode::Decimated,
         WarningCode::TailNotDiagnosed,
         WarningCode::ShorterThanWindow,
@@ -41,6 +43,7 @@ impl WarningCode {
         WarningCode::Silent,
         WarningCode::UnitNotStated,
         WarningCode::SeverityNotComputed,
+        WarningCode::BearingMismatch,
     ];
 
     /// The name the code is serialised as.
@@ -55,6 +58,7 @@ impl WarningCode {
             WarningCode::Silent => "silent",
             WarningCode::UnitNotStated => "unit_not_stated",
             WarningCode::SeverityNotComputed => "severity_not_computed",
+            WarningCode::BearingMismatch => "bearing_mismatch",
         }
     }
 }
@@ -96,7 +100,8 @@ mod tests {
                 "clipping",
                 "silent",
                 "unit_not_stated",
-                "severity_not_computed"
+                "severity_not_computed",
+                "bearing_mismatch"
             ]
         );
         for code in WarningCode::ALL {

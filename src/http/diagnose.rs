@@ -27,7 +27,6 @@ use super::extract::{
     caller_operating_point, check_samples, media_type, ApiBytes, ApiMultipart, ApiQuery, MediaType, Permitted,
 };
 use super::state::{AppState, UPLOADS_DIR, UPLOAD_PERMIT_BYTES};
-use crate::bearing::BearingGeometry;
 use crate::diagnosis::{diagnose, DiagnoseOptions, EvidenceScope, RecordDiagnosis};
 use crate::formats::operating_point::{check_window, CallerOperatingPoint, OperatingPoint, OperatingPointError};
 use crate::formats::{ReadLimits, ReadOptions};
@@ -251,7 +250,7 @@ fn machine_warnings(machine: &Machine, model: &ServedModel, op: &OperatingPoint)
             message: format!("the record's {rate} Hz differs from machine {id}'s sensor rate {machine_rate} Hz"),
         });
     }
-    if !same_bearing(model.model.metadata.bearing, machine.bearing()) {
+    if crate::diagnosis::bearings_differ(&model.model.metadata.bearing, &machine.bearing()) {
         warnings.push(MachineWarning {
             code: MachineWarningCode::BearingMismatch,
             message: format!("model {} was trained for another bearing than machine {id}'s", model.id),
@@ -259,16 +258,6 @@ fn machine_warnings(machine: &Machine, model: &ServedModel, op: &OperatingPoint)
     }
     warnings
 }
-
-/// Equal within a relative 1e-6 (a preset and its numbers in mm are one bearing).
-fn same_bearing(a: BearingGeometry, b: BearingGeometry) -> bool {
-    let near = |x: f64, y: f64| (x - y).abs() <= 1e-6 * x.abs().max(y.abs()).max(1e-12);
-    a.rolling_elements() == b.rolling_elements()
-        && near(a.ball_diameter_m(), b.ball_diameter_m())
-        && near(a.pitch_diameter_m(), b.pitch_diameter_m())
-        && (a.contact_angle_rad() - b.contact_angle_rad()).abs() <= 1e-6
-}
-
 
 fn model_ref(model: &ServedModel) -> ModelRef {
     ModelRef {
