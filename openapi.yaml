@@ -574,12 +574,48 @@ components:
           type: string
     WindowDiagnosis:
       type: object
-      required: [index, start_s, label, scores]
+      required: [index, start_s, label, scores, baseline, verdict]
       properties:
         index: { type: integer, minimum: 0 }
         start_s: { type: number }
         label: { type: string }
         scores: { $ref: '#/components/schemas/Scores' }
+        baseline: { $ref: '#/components/schemas/BaselineScore' }
+        verdict: { $ref: '#/components/schemas/Verdict' }
+    Verdict:
+      type: string
+      description: >-
+        What to act on: one of the model's classes, or `abnormal` when the window or record has left the machine's
+        healthy baseline (shape deviation above its threshold) and no fault class is confident (the label is healthy,
+        or the fault label has a probability below 0.5). A record within its baseline keeps the model's label, a
+        fault included. Without a baseline in the model the verdict is the label (and a `no_baseline` warning says so).
+      example: abnormal
+    BaselineScore:
+      type: object
+      nullable: true
+      description: >-
+        The stretch against the model's healthy baseline; null when the model carries none (older models) or it was
+        fitted at another sample rate. `deviation` is the mean over 0.125 s frames of the RMS of robust z-scores of
+        gain-invariant shape features (kurtosis, crest factor, envelope kurtosis, octave-band power fractions);
+        `level_deviation` is the mean z-score of the log RMS, reported apart and not used by the verdict.
+      required: [deviation, threshold, abnormal, level_deviation, level_threshold, level_abnormal, frames, top_features]
+      properties:
+        deviation: { type: number, minimum: 0 }
+        threshold: { type: number, minimum: 0 }
+        abnormal: { type: boolean }
+        level_deviation: { type: number }
+        level_threshold: { type: number, minimum: 0 }
+        level_abnormal: { type: boolean }
+        frames: { type: integer, minimum: 1 }
+        top_features:
+          type: array
+          description: The shape features whose mean z-score is largest in magnitude, largest first.
+          items:
+            type: object
+            required: [feature, z]
+            properties:
+              feature: { type: string }
+              z: { type: number }
     Evidence:
       type: object
       required: [orders, amplitude, centre_orders, features]
@@ -599,11 +635,13 @@ components:
           items: { type: number }
     Diagnosis:
       type: object
-      required: [label, scores, model, sample_rate_hz, shaft_speed_rpm, duration_s, window_s, characteristic_frequencies, windows, warnings, lines]
+      required: [label, scores, baseline, verdict, model, sample_rate_hz, shaft_speed_rpm, duration_s, window_s, characteristic_frequencies, windows, warnings, lines]
       properties:
         label:
           type: string
         scores: { $ref: '#/components/schemas/Scores' }
+        baseline: { $ref: '#/components/schemas/BaselineScore' }
+        verdict: { $ref: '#/components/schemas/Verdict' }
         model:
           type: object
           required: [id, spall_version, created_at]

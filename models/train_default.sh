@@ -14,7 +14,12 @@ if [ ! -f "$HEALTHY" ]; then
 fi
 [ -f "$SET/manifest.csv" ] ||
   "$SPALL" dataset --preset cwru-de --healthy "$HEALTHY:X097_DE_time" --out "$SET" --threads 2 > /dev/null
-"$SPALL" train --data "$SET/manifest.csv" --out models/default.spall --calls 20 --seed 0 --window-s 1 \
+# The healthy baseline: the healthy record's first half (0-2.541 s) as recorded; the second half is the test's.
+mkdir -p "$SET"
+HEALTHY_ABS=$(cd "$(dirname "$HEALTHY")" && pwd)/$(basename "$HEALTHY")
+printf 'file,label,group,rpm,sample_rate_hz,channel,start_s,end_s\n%s,healthy,normal,1796.0,48000,X097_DE_time,,2.541\n' \
+  "$HEALTHY_ABS" > "$SET/baseline.csv"
+"$SPALL" train --data "$SET/manifest.csv" --baseline "$SET/baseline.csv" --out models/default.spall --calls 20 --seed 0 --window-s 1 \
   --threads 2 --geometry 6205-cwru-de --encoder lines --shaft-lines false --kernels linear \
   --rig "CWRU drive end 6205 (simulated faults, cwru-de preset, mixed with the real healthy record's first half)" \
   > /tmp/spall-default-train.json

@@ -26,6 +26,8 @@
 //! - [`bearing`]: `BearingGeometry`, presets, characteristic frequencies (FTF, BPFO, BPFI, BSF, 2 x BSF).
 //! - [`dsp`]: FFT plan cache, analytic signal, envelope spectrum in shaft orders, band selection, fast kurtogram.
 //! - [`features`]: the order-band max encoder of thesis eq. 60-64.
+//! - [`baseline`]: the machine's healthy baseline (gain-invariant shape features of frames, robust statistics, a
+//!   cross-fitted threshold) and the verdict rule; over `dsp`, used by `model_file`, `training` and `diagnosis`.
 //! - [`formats`]: `.mat` (level 5), Paderborn and CWRU layouts, WAV, CSV, `.npy`, the dataset manifest.
 //! - [`simulation`]: ball bearing with reduced EHD contact and smooth spalls on a 4-DOF rig; noise; mixing.
 //! - [`dataset`]: simulated training sets from a spec (TOML), presets, shards and their merge.
@@ -52,6 +54,7 @@
 #![warn(clippy::unwrap_used, clippy::cast_possible_truncation)]
 #![cfg_attr(test, allow(clippy::unwrap_used, clippy::cast_possible_truncation))]
 
+pub mod baseline;
 pub mod bearing;
 pub mod classifier;
 pub mod cli;

@@ -5,7 +5,7 @@
 //! ```text
 //!   offset  size  field
 //!   0       8     magic "SPALLMDL"
-//!   8       4     format version (u32), currently 3 (versions 1 and 2 still read: see [`FORMAT_VERSION`])
+//!   8       4     format version (u32), currently 4 (versions 1 to 3 still read: see [`FORMAT_VERSION`])
 //!   12      8     metadata length m (u64)
 //!   20      m     metadata, UTF-8 JSON (human-readable: `spall model inspect` prints it)
 //!   20+m    8     payload length p (u64)
@@ -24,6 +24,7 @@ use std::path::{Path, PathBuf};
 use jiff::Timestamp;
 use serde::{Deserialize, Serialize};
 
+use crate::baseline::HealthyBaseline;
 use crate::bearing::BearingGeometry;
 use crate::classifier::{Pipeline, SvmParams};
 use crate::domain::{FaultLabel, SampleRate, ShaftSpeed};
@@ -31,9 +32,11 @@ use crate::dsp::BandSelection;
 use crate::features::EncoderParams;
 
 pub const MAGIC: [u8; 8] = *b"SPALLMDL";
-/// Version 3: the line encoder's settings say whether it reads the shaft lines. Version 2 files (band or line
-/// encoder, the lines always with the shaft lines) and version 1 files (band encoder only) are read and converted.
-pub const FORMAT_VERSION: u32 = 3;
+/// Version 4: the metadata may carry the machine's healthy baseline (`baseline`, [`HealthyBaseline`]; absent = none,
+/// as in every older file). Version 3: the line encoder's settings say whether it reads the shaft lines. Version 2
+/// files (band or line encoder, the lines always with the shaft lines) and version 1 files (band encoder only) are
+/// read and converted.
+pub const FORMAT_VERSION: u32 = 4;
 /// Largest model file read: real models are a few MB (support vectors of a few thousand windows).
 pub const MAX_FILE_BYTES: u64 = 512 * 1024 * 1024;
 const HEADER_BYTES: usize = 8 + 4 + 8;
@@ -199,6 +202,10 @@ pub struct ModelMetadata {
     pub rig: String,
     pub training: TrainingSummary,
     pub cross_validation: CrossValidationScores,
+    /// The machine's healthy baseline (format 4); `None` in older files and in models trained without healthy
+    /// recordings as recorded. Kept apart from the pipeline: the verdict uses it, the classifier never does.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub baseline: Option<HealthyBaseline>,
 }
 
 impl ModelMetadata {
@@ -222,7 +229,14 @@ impl ModelMetadata {
             rig: rig.into(),
             training,
             cross_validation,
+            baseline: None,
         }
+    }
+
+    /// The same metadata with the machine's healthy baseline.
+    pub fn with_baseline(mut self, baseline: HealthyBaseline) -> Self {
+        self.baseline = Some(baseline);
+        self
     }
 
     /// The same metadata with the demodulation band the training windows were made with.
@@ -236,6 +250,9 @@ impl ModelMetadata {
         if !(window_s.is_finite() && window_s > 0.0) {
             let reason = format!("training.window_s is {window_s}, expected a positive number of seconds");
             return Err(ModelFileError::Metadata { reason });
+        }
+        if let Some(baseline) = &self.baseline {
+            baseline.validate().map_err(|reason| ModelFileError::Metadata { reason })?;
         }
         Ok(())
     }

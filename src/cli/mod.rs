@@ -424,17 +424,28 @@ fn diagnose_files(args: &DiagnoseArgs, out: &mut dyn Write) -> anyhow::Result<()
         writeln!(out)?;
     } else {
         let classes = model.pipeline.classes().to_vec();
-        write!(out, "{:<48} {:<11}", "file", "label")?;
+        write!(out, "{:<48} {:<11} {:<11}", "file", "label", "verdict")?;
         for c in &classes {
             write!(out, " {:>10}", c.as_str())?;
         }
+        // The shape deviation from the healthy baseline over its threshold, then the level deviation (z).
+        write!(out, " {:>11} {:>6}", "deviation", "level")?;
         writeln!(out, "  windows  fault lines (x background, 1st harmonic)  warnings")?;
         for r in &results {
             match (&r.diagnosis, &r.error) {
                 (Some(d), _) => {
-                    write!(out, "{:<48} {:<11}", r.file, d.label.as_str())?;
+                    write!(out, "{:<48} {:<11} {:<11}", r.file, d.label.as_str(), d.verdict.as_str())?;
                     for c in &classes {
                         write!(out, " {:>10.3}", d.scores.get(c).copied().unwrap_or(0.0))?;
+                    }
+                    match &d.baseline {
+                        Some(b) => write!(
+                            out,
+                            " {:>11} {:>6.1}",
+                            format!("{:.2}/{:.2}", b.deviation, b.threshold),
+                            b.level_deviation
+                        )?,
+                        None => write!(out, " {:>11} {:>6}", "-", "-")?,
                     }
                     let warnings: Vec<&str> = d.warnings.iter().map(|w| w.code.as_str()).collect();
                     let lines: Vec<String> = d
@@ -574,8 +585,11 @@ fn dataset(args: &DatasetArgs, out: &mut dyn Write) -> anyhow::Result<()> {
     if summary.fault_records_without_loaded_balls > 0 {
         eprintln!(
             "spall: warning: {} of {} simulated fault records have no ball loaded at rest (radial clearance above the \
-             static deflection): their spalls leave no trace. Use less clearance, more load, or \
-             static_load_path = \"through_bearing\" in the spec's [rig] table",
+             static deflection): their spalls leave no trace, so they are fault labels on signals without a fault's \
+             evidence. Removing them is not a measured improvement: on CWRU's protocol 2 (docs/results.md) capping \
+             that group's clearance gave 64.9-86.4 % over seeds 0-2 and static_load_path = \"through_bearing\" \
+             53.3-85.1 %, against 85.1 % for the cwru-de preset with them; check any such change on held-out \
+             recordings of the machine before adopting it",
             summary.fault_records_without_loaded_balls,
             summary.fault_records()
         );

@@ -10,8 +10,8 @@ use serde::Serialize;
 
 use crate::features::EncoderKind;
 use crate::training::run::{
-    evaluate_manifests, train_from_manifests, EvaluateOptions, EvaluationReport, TrainOptions, TrainValidOptions,
-    TrainedModel,
+    evaluate_manifests, fit_baseline, train_from_manifests, BaselineRows, EvaluateOptions, EvaluationReport,
+    TrainOptions, TrainValidOptions, TrainedModel,
 };
 use crate::training::search::{CandidateParams, KernelKind, SearchBounds};
 
@@ -67,6 +67,10 @@ pub struct TrainArgs {
     /// kurtogram per window) or `LOW:HIGH` in Hz.
     #[arg(long)]
     pub demodulation: Option<String>,
+    /// A manifest of healthy recordings as recorded (optional `start_s`/`end_s`) the model's healthy baseline is
+    /// fitted from; default: the `--data` manifests' healthy rows not made by `spall dataset` (none: no baseline).
+    #[arg(long)]
+    pub baseline: Option<PathBuf>,
 }
 
 #[derive(Debug, clap::Args)]
@@ -96,6 +100,19 @@ pub enum ModelCommand {
     Inspect {
         /// The model file (`.spall`).
         file: PathBuf,
+    },
+    /// Fit a healthy baseline from a manifest of healthy recordings as recorded (optional `start_s`/`end_s`) and
+    /// write the model with it (the pipeline unchanged), so an existing model gets a verdict without retraining.
+    Baseline {
+        /// The model file (`.spall`).
+        #[arg(long)]
+        model: PathBuf,
+        /// The manifest of healthy recordings.
+        #[arg(long)]
+        baseline: PathBuf,
+        /// Where to write the model with its baseline.
+        #[arg(long)]
+        out: PathBuf,
     },
 }
 
@@ -143,12 +160,38 @@ pub fn train(args: &TrainArgs, out: &mut dyn Write) -> anyhow::Result<()> {
         }
     };
     let cancel = AtomicBool::new(false);
-    let model = with_threads(args.threads, || train_from_manifests(&args.data, &opts, &progress, &cancel))??;
+    let mut model = with_threads(args.threads, || train_from_manifests(&args.data, &opts, &progress, &cancel))??;
     bar.finish_and_clear();
+    let baseline = with_threads(args.threads, || healthy_baseline(args, &model, &cancel))??;
+    if let Some(baseline) = baseline {
+        model.metadata = model.metadata.with_baseline(baseline);
+    } else {
+        eprintln!(
+            "spall: train: no healthy recording as recorded among the manifests and no --baseline: the model carries \
+             no healthy baseline, so its verdict is its label"
+        );
+    }
     model.save(&args.out).with_context(|| format!("writing {}", args.out.display()))?;
     serde_json::to_writer_pretty(&mut *out, &train_report(&args.out, &model))?;
     writeln!(out)?;
     Ok(())
+}
+
+/// The healthy baseline of `--baseline` (every row healthy) or of the training manifests' healthy rows as recorded,
+/// at the model's rate.
+fn healthy_baseline(
+    args: &TrainArgs,
+    model: &TrainedModel,
+    cancel: &AtomicBool,
+) -> anyhow::Result<Option<crate::baseline::HealthyBaseline>> {
+    let params = crate::baseline::BaselineParams::default().check()?;
+    let rate = model.metadata.training.sample_rate_hz_range.low();
+    let baseline = match &args.baseline {
+        Some(path) => fit_baseline(std::slice::from_ref(path), BaselineRows::Every, rate, &params, cancel)
+            .with_context(|| format!("--baseline {}", path.display()))?,
+        None => fit_baseline(&args.data, BaselineRows::AsRecorded, rate, &params, cancel)?,
+    };
+    Ok(baseline)
 }
 
 /// The training settings the flags give, checked.
@@ -241,7 +284,20 @@ pub fn format_report(r: &EvaluationReport) -> String {
         r.windows, known, r.window_s, r.sample_rate_hz
     );
     let _ = writeln!(s, "accuracy: {}   balanced accuracy: {}", percent(e.accuracy), percent(e.balanced_accuracy));
+    let d = &e.detection;
+    let _ = writeln!(
+        s,
+        "missed detection rate: {} ({}/{} fault windows with verdict healthy)   false alarm rate: {} ({}/{} healthy \
+         windows with another verdict)",
+        percent(d.missed_detection_rate),
+        d.missed_detections,
+        d.fault_windows,
+        percent(d.false_alarm_rate),
+        d.false_alarms,
+        d.healthy_windows
+    );
     write_confusion(&mut s, &e.confusion);
+    write_verdict_confusion(&mut s, &d.verdict_confusion);
     let _ = writeln!(s, "\nper group:");
     for (k, v) in &e.per_key {
         let _ = writeln!(s, "  {k:<16} {:>4}/{:<4} {}", v.correct, v.total, percent(Some(v.accuracy())));
@@ -271,6 +327,23 @@ fn write_confusion(s: &mut String, confusion: &crate::training::evaluate::Confus
     let _ = writeln!(s);
     for (c, row) in confusion.classes.iter().zip(&confusion.counts) {
         let _ = write!(s, "{:>12}", c.as_str());
+        for v in row {
+            let _ = write!(s, " {v:>11}");
+        }
+        let _ = writeln!(s);
+    }
+}
+
+fn write_verdict_confusion(s: &mut String, confusion: &crate::training::evaluate::VerdictConfusion) {
+    use std::fmt::Write as _;
+    let _ = writeln!(s, "\nverdicts (rows true, columns verdict):");
+    let _ = write!(s, "{:>12}", "");
+    for v in &confusion.verdicts {
+        let _ = write!(s, " {:>11}", v.as_str());
+    }
+    let _ = writeln!(s);
+    for (label, row) in confusion.labels.iter().zip(&confusion.counts) {
+        let _ = write!(s, "{:>12}", label.as_str());
         for v in row {
             let _ = write!(s, " {v:>11}");
         }
@@ -328,6 +401,21 @@ pub fn model(command: &ModelCommand, out: &mut dyn Write) -> anyhow::Result<()> 
         ModelCommand::Inspect { file } => {
             let text = crate::model_file::inspect(file)?;
             out.write_all(text.as_bytes())?;
+            Ok(())
+        }
+        ModelCommand::Baseline { model, baseline, out: path } => {
+            let loaded = crate::model_file::load(model)?;
+            let params = crate::baseline::BaselineParams::default().check()?;
+            let rate = loaded.metadata.training.sample_rate_hz_range.low();
+            let cancel = AtomicBool::new(false);
+            let fitted = fit_baseline(std::slice::from_ref(baseline), BaselineRows::Every, rate, &params, &cancel)
+                .with_context(|| format!("--baseline {}", baseline.display()))?
+                .context("the baseline manifest lists no recording")?;
+            serde_json::to_writer_pretty(&mut *out, &fitted)?;
+            writeln!(out)?;
+            let metadata = loaded.metadata.with_baseline(fitted);
+            crate::model_file::save(path, &metadata, &loaded.pipeline)
+                .with_context(|| format!("writing {}", path.display()))?;
             Ok(())
         }
     }

@@ -7,6 +7,7 @@ use serde::Serialize;
 
 use super::evidence::{add_to_mean, Evidence, LineEvidence, LineEvidenceMean, SpectrumEvidenceMean};
 use super::window::WindowAnalysis;
+use crate::baseline::{BaselineScore, Verdict};
 use crate::classifier::Diagnosis;
 use crate::domain::{FaultLabel, ShaftSpeed};
 use crate::model_file::ModelFile;
@@ -18,6 +19,10 @@ pub struct WindowDiagnosis {
     pub start_s: f64,
     pub label: FaultLabel,
     pub scores: BTreeMap<FaultLabel, f64>,
+    /// The window against the model's healthy baseline; `null` when the model has none (step `verdict`).
+    pub baseline: Option<BaselineScore>,
+    /// The label, or `abnormal` (step `verdict`, [`Verdict::of`]).
+    pub verdict: Verdict,
 }
 
 /// The windows' answers and means so far.
@@ -65,6 +70,8 @@ impl RecordAggregate {
             start_s: window.start_s,
             label: answer.label,
             scores: answer.scores,
+            baseline: None,
+            verdict: Verdict::Class(answer.label),
         });
         if let Some(spectrum) = &mut self.spectrum {
             spectrum.add(&window.spectrum, &window.encoded);

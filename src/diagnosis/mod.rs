@@ -13,7 +13,11 @@
 //! 2. `plan`: the window length, the checks that the model's features fit the record, the windows;
 //! 3. `window`: one window's spectrum, features and probabilities;
 //! 4. `aggregate`: the windows gathered into the record's answer, with the `evidence` (characteristic lines and,
-//!    on request, the mean spectrum).
+//!    on request, the mean spectrum);
+//! 5. `verdict`: every window and the record scored against the model's healthy baseline
+//!    ([`crate::baseline`]) and given a verdict: the label, or `abnormal` when the stretch left the healthy
+//!    baseline and no fault class is confident ([`Verdict::of`]). A model without a baseline gives
+//!    `"baseline": null`, the label as verdict and a `no_baseline` warning.
 //!
 //! A new check of the record is one more function in `prepare` adding to its warnings; a new figure per window is
 //! one more field of the window's analysis and of [`WindowDiagnosis`]; a new figure per record is one more mean in
@@ -24,6 +28,7 @@ mod error;
 mod evidence;
 mod plan;
 mod prepare;
+mod verdict;
 mod warning;
 mod window;
 
@@ -37,6 +42,7 @@ pub use evidence::{Evidence, LineEvidence, EVIDENCE_BACKGROUND_ORDERS, EVIDENCE_
 pub use plan::MIN_BINS_PER_BAND;
 pub use warning::{Warning, WarningCode};
 
+pub use crate::baseline::{BaselineScore, Verdict};
 use crate::bearing::CharacteristicOrders;
 use crate::domain::{FaultLabel, SampleRate, ShaftSpeed};
 use crate::model_file::ModelFile;
@@ -53,6 +59,10 @@ pub struct CharacteristicFrequencies {
 pub struct RecordDiagnosis {
     pub label: FaultLabel,
     pub scores: BTreeMap<FaultLabel, f64>,
+    /// The record against the model's healthy baseline (its windows' frames together); `null` without one.
+    pub baseline: Option<BaselineScore>,
+    /// The label, or `abnormal` ([`Verdict::of`]).
+    pub verdict: Verdict,
     pub sample_rate_hz: f64,
     pub shaft_speed_rpm: f64,
     pub duration_s: f64,
@@ -93,19 +103,31 @@ pub fn diagnose(
     for (index, range) in plan.ranges.iter().enumerate() {
         aggregate.add(analyser.analyse(index, range.clone())?);
     }
-    let answer = aggregate.finish(shaft, plan.needed_order);
+    let mut answer = aggregate.finish(shaft, plan.needed_order);
+    let judged = verdict::judge(
+        model,
+        &record.samples,
+        record.sample_rate,
+        shaft,
+        &plan.ranges,
+        &mut answer.windows,
+        &answer.diagnosis,
+    )?;
 
     let warnings = [
         record.rate_warnings.as_slice(),
         &plan.warnings,
         &prepare::training_range_warnings(model, record.sample_rate, shaft),
         &record.acquisition_warnings,
+        &judged.warnings,
     ]
     .concat();
     let bearing = model.metadata.bearing;
     Ok(RecordDiagnosis {
         label: answer.diagnosis.label,
         scores: answer.diagnosis.scores,
+        baseline: judged.baseline,
+        verdict: judged.verdict,
         sample_rate_hz: record.sample_rate.hz(),
         shaft_speed_rpm: shaft.rpm(),
         duration_s: record.duration_s(),

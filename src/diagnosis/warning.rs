@@ -22,11 +22,16 @@ pub enum WarningCode {
     Clipping,
     /// The record is all zeros.
     Silent,
+    /// The record was not scored against a healthy baseline (the model has none, or it was fitted at another rate):
+    /// the verdict is the label.
+    NoBaseline,
+    /// The shaft speed lies outside the speeds of the healthy recordings behind the baseline.
+    SpeedOutsideBaseline,
 }
 
 impl WarningCode {
     /// Every code, in the order the variants are declared.
-    pub const ALL: [WarningCode; 7] = [
+    pub const ALL: [WarningCode; 9] = [
         WarningCode::Decimated,
         WarningCode::TailNotDiagnosed,
         WarningCode::ShorterThanWindow,
@@ -34,6 +39,8 @@ impl WarningCode {
         WarningCode::SampleRateOutsideTraining,
         WarningCode::Clipping,
         WarningCode::Silent,
+        WarningCode::NoBaseline,
+        WarningCode::SpeedOutsideBaseline,
     ];
 
     /// The name the code is serialised as.
@@ -46,6 +53,8 @@ impl WarningCode {
             WarningCode::SampleRateOutsideTraining => "sample_rate_outside_training",
             WarningCode::Clipping => "clipping",
             WarningCode::Silent => "silent",
+            WarningCode::NoBaseline => "no_baseline",
+            WarningCode::SpeedOutsideBaseline => "speed_outside_baseline",
         }
     }
 }
@@ -85,7 +94,9 @@ mod tests {
                 "speed_outside_training",
                 "sample_rate_outside_training",
                 "clipping",
-                "silent"
+                "silent",
+                "no_baseline",
+                "speed_outside_baseline"
             ]
         );
         for code in WarningCode::ALL {

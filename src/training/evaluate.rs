@@ -8,6 +8,7 @@ use std::collections::BTreeMap;
 use serde::{Deserialize, Serialize};
 
 use super::TrainingError;
+use crate::baseline::Verdict;
 use crate::classifier::Diagnosis;
 use crate::domain::FaultLabel;
 
@@ -68,6 +69,67 @@ pub struct Evaluation {
     pub per_key: BTreeMap<String, KeyScore>,
     /// For each true label the model does not know: how many samples, by predicted label.
     pub unknown_labels: BTreeMap<FaultLabel, BTreeMap<FaultLabel, usize>>,
+    /// What the verdicts detect, over every sample (a label the model does not know included).
+    #[serde(flatten)]
+    pub detection: DetectionScores,
+}
+
+/// Missed detections (fault samples whose verdict is healthy) and false alarms (healthy samples whose verdict is
+/// anything else), with the counts behind the rates, and the verdicts' confusion.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct DetectionScores {
+    pub fault_windows: usize,
+    pub missed_detections: usize,
+    /// `missed_detections / fault_windows`; `None` without fault samples.
+    pub missed_detection_rate: Option<f64>,
+    pub healthy_windows: usize,
+    pub false_alarms: usize,
+    /// `false_alarms / healthy_windows`; `None` without healthy samples.
+    pub false_alarm_rate: Option<f64>,
+    pub verdict_confusion: VerdictConfusion,
+}
+
+/// Counts of (true label, verdict) pairs: `counts[t][v]`, rows the true labels present, columns the verdicts
+/// given, both sorted.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct VerdictConfusion {
+    pub labels: Vec<FaultLabel>,
+    pub verdicts: Vec<Verdict>,
+    pub counts: Vec<Vec<usize>>,
+}
+
+/// The detection scores of `verdicts` against `truth` (same length).
+pub fn detection(truth: &[FaultLabel], verdicts: &[Verdict]) -> DetectionScores {
+    let mut labels: Vec<FaultLabel> = truth.to_vec();
+    labels.sort();
+    labels.dedup();
+    let mut columns: Vec<Verdict> = verdicts.to_vec();
+    columns.sort();
+    columns.dedup();
+    let mut counts = vec![vec![0usize; columns.len()]; labels.len()];
+    let (mut fault_windows, mut missed, mut healthy_windows, mut alarms) = (0, 0, 0, 0);
+    for (&t, &v) in truth.iter().zip(verdicts) {
+        if let (Some(r), Some(c)) = (labels.iter().position(|&l| l == t), columns.iter().position(|&x| x == v)) {
+            counts[r][c] += 1;
+        }
+        if t == FaultLabel::Healthy {
+            healthy_windows += 1;
+            alarms += usize::from(!v.is_healthy());
+        } else {
+            fault_windows += 1;
+            missed += usize::from(v.is_healthy());
+        }
+    }
+    let rate = |k: usize, n: usize| (n > 0).then(|| k as f64 / n as f64);
+    DetectionScores {
+        fault_windows,
+        missed_detections: missed,
+        missed_detection_rate: rate(missed, fault_windows),
+        healthy_windows,
+        false_alarms: alarms,
+        false_alarm_rate: rate(alarms, healthy_windows),
+        verdict_confusion: VerdictConfusion { labels, verdicts: columns, counts },
+    }
 }
 
 /// Score predictions against the truth. `keys[i]` is sample i's key for the per-key breakdown.
@@ -111,6 +173,7 @@ pub fn evaluate(
         confusion,
         per_key,
         unknown_labels,
+        detection: detection(truth, &predicted.iter().map(|&p| Verdict::Class(p)).collect::<Vec<_>>()),
     })
 }
 

@@ -13,6 +13,12 @@ use crate::model_file::ModelFileError;
 pub enum RunError {
     #[error("no manifest given")]
     NoManifests,
+    #[error("healthy baseline: {source}")]
+    Baseline { source: crate::baseline::BaselineError },
+    #[error(
+        "{manifest}: line {line}: a baseline manifest lists healthy recordings only, this row is labelled {label}"
+    )]
+    NotHealthy { manifest: String, line: u64, label: FaultLabel },
     #[error("{manifest}: lists no recordings")]
     EmptyManifest { manifest: String },
     #[error(transparent)]

@@ -8,13 +8,16 @@ use std::sync::atomic::AtomicBool;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
+use super::baseline::score_windows;
 use super::error::RunError;
+use super::load::LoadedSet;
 use super::load::{load_windows, LoadOptions, WindowInfo};
+use crate::baseline::Verdict;
 use crate::classifier::{ClassifierError, Diagnosis, Pipeline};
 use crate::domain::FaultLabel;
 use crate::formats::ReadLimits;
 use crate::model_file::ModelMetadata;
-use crate::training::evaluate::{evaluate, majority_vote, ConfusionMatrix, Evaluation, KeyScore};
+use crate::training::evaluate::{detection, evaluate, majority_vote, ConfusionMatrix, Evaluation, KeyScore};
 
 /// Settings of [`evaluate_manifests`].
 #[derive(Debug, Clone, PartialEq, Default)]
@@ -94,7 +97,9 @@ pub fn evaluate_manifests(
     let classes = pipeline.classes();
     let groups: Vec<String> = loaded.info.iter().map(|w| w.group.clone()).collect();
     let rpms: Vec<String> = loaded.info.iter().map(|w| format!("{:.0}", w.shaft_speed.rpm())).collect();
-    let overall = evaluate(classes, &truth, &predicted, &groups)?;
+    let mut overall = evaluate(classes, &truth, &predicted, &groups)?;
+    let verdicts = window_verdicts(metadata, manifests, window_s, &loaded, &diagnoses, cancel)?;
+    overall.detection = detection(&truth, &verdicts);
     let per_rpm = evaluate(classes, &truth, &predicted, &rpms)?.per_key;
     let records: Vec<String> = loaded.info.iter().map(|w| w.record.clone()).collect();
     let votes = majority_vote(&records, &diagnoses)?;
@@ -111,6 +116,34 @@ pub fn evaluate_manifests(
         per_file,
         files,
     })
+}
+
+/// Each window's verdict: its label against the model's baseline ([`Verdict::of`]), the label itself without one.
+fn window_verdicts(
+    metadata: &ModelMetadata,
+    manifests: &[PathBuf],
+    window_s: f64,
+    loaded: &LoadedSet,
+    diagnoses: &[Diagnosis],
+    cancel: &AtomicBool,
+) -> Result<Vec<Verdict>, RunError> {
+    let label_verdict = |d: &Diagnosis| Verdict::Class(d.label);
+    let (Some(baseline), Some(first)) = (&metadata.baseline, loaded.info.first()) else {
+        return Ok(diagnoses.iter().map(label_verdict).collect());
+    };
+    if !baseline.fits_rate(first.sample_rate) {
+        return Ok(diagnoses.iter().map(label_verdict).collect());
+    }
+    let scores = score_windows(manifests, window_s, first.sample_rate, baseline, cancel)?;
+    if scores.len() != diagnoses.len() {
+        let (got, expected) = (scores.len(), diagnoses.len());
+        return Err(crate::training::TrainingError::LengthMismatch { what: "baseline scores", got, expected }.into());
+    }
+    Ok(diagnoses
+        .iter()
+        .zip(&scores)
+        .map(|(d, s)| Verdict::of(d.label, d.score(d.label), s.as_ref().map(|s| s.abnormal)))
+        .collect())
 }
 
 /// One verdict per record, in the order the records first appear, with its windows counted.

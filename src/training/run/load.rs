@@ -191,7 +191,7 @@ fn target_rate(parsed: &[Manifest], opts: &LoadOptions) -> Result<SampleRate, Ru
 /// Bring the row's samples to the set's rate. Faster records are brought down to it by any ratio (band-limited,
 /// `dsp::resample`); a slower one cannot be brought up without inventing the band it never recorded.
 /// (`row.rate` stays the rate the record was acquired at, which its `offset_s` was measured in.)
-fn bring_to_rate(row: &mut Row<'_>, target: SampleRate) -> Result<(), RunError> {
+pub(super) fn bring_to_rate(row: &mut Row<'_>, target: SampleRate) -> Result<(), RunError> {
     let manifest = row.manifest.path.display().to_string();
     if crate::dsp::is_faster(target, row.rate) {
         return Err(RunError::Resample {

@@ -37,9 +37,14 @@
 //! Settings are checked once, before anything is read: [`TrainOptions`] -> `check()` -> [`TrainValidOptions`], which
 //! [`train_from_manifests`] takes.
 //!
+//! The healthy baseline ([`fit_baseline`]) is fitted beside the pipeline from healthy recordings as recorded (an
+//! explicit baseline manifest, or the training manifests' healthy rows not made by `spall dataset`), brought to the
+//! model's rate; evaluation scores every window against it and reports the verdict's missed detections and false
+//! alarms beside the label's scores.
+//!
 //! The submodules, each using only those before it: `error` ([`RunError`]), `rows` (a manifest row's recording,
-//! stretch and bearing), `load` ([`load_windows`]), `train` ([`train_from_manifests`]) and `evaluate`
-//! ([`evaluate_manifests`]).
+//! stretch and bearing), `load` ([`load_windows`]), `baseline` ([`fit_baseline`]), `train`
+//! ([`train_from_manifests`]) and `evaluate` ([`evaluate_manifests`]).
 //!
 //! [`Manifest::load_recording`]: crate::formats::manifest::Manifest::load_recording
 //! [`Manifest::content_hash`]: crate::formats::manifest::Manifest::content_hash
@@ -47,12 +52,14 @@
 //! [`SearchBounds::for_bearing`]: super::search::SearchBounds::for_bearing
 //! [`LineSearchBounds::for_orders`]: super::search::LineSearchBounds::for_orders
 
+mod baseline;
 mod error;
 mod evaluate;
 mod load;
 mod rows;
 mod train;
 
+pub use baseline::{fit_baseline, BaselineRows};
 pub use error::RunError;
 pub use evaluate::{evaluate_manifests, EvaluateOptions, EvaluationReport, RecordVerdict};
 pub use load::{load_windows, KeepBins, LoadOptions, LoadedSet, WindowInfo};
