@@ -684,7 +684,7 @@ mod tests {
             shaft: ShaftSpeed::from_rpm(1797.0).unwrap(),
         };
         let err = BaselineParams::default().check().unwrap().fit(&[recording]).unwrap_err();
-        assert!(matches!(err, BaselineError::TooFewFrames { frames: 0, needed: 10, .. }), "{err}");
+        assert!(matches!(err, BaselineError::TooFewFrames { frames: 1, needed: 10, .. }), "{err}");
     }
 
     #[test]

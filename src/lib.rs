@@ -9,9 +9,9 @@
 //!           dataset ──► simulation          diagnosis ◄───────┴───────────┘
 //!              │            │                  │
 //!              ▼            ▼                  ▼
-//!           training ──► classifier, model_file ──► features ──► dsp
-//!              │                                                 │
-//!              └──► formats ───────────────┬─────────────────────┘
+//!           training ──► classifier, model_file ──► features, baseline ──► dsp
+//!              │                                                           │
+//!              └──► formats ───────────────┬───────────────────────────────┘
 //!                                          ▼
 //!                               domain, bearing (newtypes parsed at the boundary)
 //! ```
