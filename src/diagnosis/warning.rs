@@ -29,11 +29,16 @@ pub enum WarningCode {
     SeverityNotComputed,
     /// The caller's bearing is not the model's (see [`super::bearing_mismatch`]).
     BearingMismatch,
+    /// The record was not scored against a healthy baseline (the model has none, or it was fitted at another rate):
+    /// the verdict is the label.
+    NoBaseline,
+    /// The shaft speed lies outside the speeds of the healthy recordings behind the baseline.
+    SpeedOutsideBaseline,
 }
 
 impl WarningCode {
     /// Every code, in the order the variants are declared.
-    pub const ALL: [WarningCode; 10] = [
+    pub const ALL: [WarningCode; 12] = [
         WarningCode::Decimated,
         WarningCode::TailNotDiagnosed,
         WarningCode::ShorterThanWindow,
@@ -44,6 +49,8 @@ impl WarningCode {
         WarningCode::UnitNotStated,
         WarningCode::SeverityNotComputed,
         WarningCode::BearingMismatch,
+        WarningCode::NoBaseline,
+        WarningCode::SpeedOutsideBaseline,
     ];
 
     /// The name the code is serialised as.
@@ -59,6 +66,8 @@ impl WarningCode {
             WarningCode::UnitNotStated => "unit_not_stated",
             WarningCode::SeverityNotComputed => "severity_not_computed",
             WarningCode::BearingMismatch => "bearing_mismatch",
+            WarningCode::NoBaseline => "no_baseline",
+            WarningCode::SpeedOutsideBaseline => "speed_outside_baseline",
         }
     }
 }
@@ -101,7 +110,9 @@ mod tests {
                 "silent",
                 "unit_not_stated",
                 "severity_not_computed",
-                "bearing_mismatch"
+                "bearing_mismatch",
+                "no_baseline",
+                "speed_outside_baseline"
             ]
         );
         for code in WarningCode::ALL {
