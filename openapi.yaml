@@ -574,12 +574,21 @@ components:
           type: string
     WindowDiagnosis:
       type: object
-      required: [index, start_s, label, scores]
+      required: [index, start_s, label, scores, agreement]
       properties:
         index: { type: integer, minimum: 0 }
         start_s: { type: number }
         label: { type: string }
         scores: { $ref: '#/components/schemas/Scores' }
+        agreement: { $ref: '#/components/schemas/Agreement' }
+    Agreement:
+      type: number
+      minimum: 0
+      maximum: 1
+      description: >-
+        Share of the model's ensemble members whose own answer (their most probable class) is the label; the scores
+        are the members' mean probabilities. 1 for a one-member model; for a record, each member's answer is that of
+        its mean probabilities over the record's windows.
     Evidence:
       type: object
       required: [orders, amplitude, centre_orders, features]
@@ -599,11 +608,12 @@ components:
           items: { type: number }
     Diagnosis:
       type: object
-      required: [label, scores, model, sample_rate_hz, shaft_speed_rpm, duration_s, window_s, characteristic_frequencies, windows, warnings, lines]
+      required: [label, scores, agreement, model, sample_rate_hz, shaft_speed_rpm, duration_s, window_s, characteristic_frequencies, windows, warnings, lines]
       properties:
         label:
           type: string
         scores: { $ref: '#/components/schemas/Scores' }
+        agreement: { $ref: '#/components/schemas/Agreement' }
         model:
           type: object
           required: [id, spall_version, created_at]

@@ -32,7 +32,8 @@
 //! - [`classifier`]: standard scaler, SVM (libsvm-rs) with calibrated probabilities, the fitted `Pipeline`.
 //! - [`model_file`]: the `.spall` model file (magic, version, JSON metadata, postcard payload, CRC-32).
 //! - [`training`]: windows, leave-one-group-out CV, Bayesian optimisation (GP + gp_hedge), search, evaluation;
-//!   `training::run` goes from manifests to a model file and from a model and manifests to scores.
+//!   `training::run` goes from manifests to a model file and from a model and manifests to scores;
+//!   `training::ensemble` trains one member per simulated-set draw into one model file.
 //! - [`diagnosis`]: one record through a model: windows, per-window and record scores, warnings, evidence.
 //! - [`machine`]: a machine as a plant engineer describes it (bearing, operating speeds, sample rate, classes, sensor
 //!   mounting, rig), one type for the CLI, the service and model metadata.

@@ -5,17 +5,23 @@
 //! ```text
 //!   offset  size  field
 //!   0       8     magic "SPALLMDL"
-//!   8       4     format version (u32), currently 3 (versions 1 and 2 still read: see [`FORMAT_VERSION`])
+//!   8       4     format version (u32), currently 4 (versions 1-3 still read: see [`FORMAT_VERSION`])
 //!   12      8     metadata length m (u64)
 //!   20      m     metadata, UTF-8 JSON (human-readable: `spall model inspect` prints it)
 //!   20+m    8     payload length p (u64)
-//!   28+m    p     payload: the pipeline (encoder, scaler, SVM) in postcard
-//!   28+m+p  4     CRC-32 (IEEE) of every byte before it
+//!   28+m    p     payload: the first member's pipeline (encoder, scaler, SVM) in postcard
+//!   28+m+p  8     members length q (u64)                                 (format 4 only)
+//!   36+m+p  q     members: the other members' pipelines, a postcard list (format 4 only; empty list = one member)
+//!   ...     4     CRC-32 (IEEE) of every byte before it
 //! ```
+//!
+//! A model is an ensemble of one or more members ([`ModelFile::members`]), each a pipeline with its own encoder and
+//! SVM parameters, trained on its own training set, all with the same classes, bearing, window and demodulation
+//! band; its answer is the members' mean probability. A file of formats 1-3 is a one-member ensemble.
 //!
 //! Loading checks, in this order, magic, version (a newer format is refused by name), lengths against the file
 //! size, the checksum, the metadata, the payload and that the two agree (classes, encoder and SVM parameters,
-//! feature counts). Every failure is a [`ModelFileError`]; nothing in a file can make loading panic or allocate
+//! feature counts, for every member, and the member count against the metadata's `ensemble`). Every failure is a [`ModelFileError`]; nothing in a file can make loading panic or allocate
 //! more than the file's own size. The checksum guards against damage, not tampering.
 
 use std::collections::BTreeMap;
@@ -25,15 +31,20 @@ use jiff::Timestamp;
 use serde::{Deserialize, Serialize};
 
 use crate::bearing::BearingGeometry;
-use crate::classifier::{Pipeline, SvmParams};
+use crate::classifier::{ClassifierError, Diagnosis, Pipeline, SvmParams};
 use crate::domain::{FaultLabel, SampleRate, ShaftSpeed};
-use crate::dsp::BandSelection;
+use crate::dsp::{BandSelection, EnvelopeSpectrum};
 use crate::features::EncoderParams;
 
 pub const MAGIC: [u8; 8] = *b"SPALLMDL";
-/// Version 3: the line encoder's settings say whether it reads the shaft lines. Version 2 files (band or line
-/// encoder, the lines always with the shaft lines) and version 1 files (band encoder only) are read and converted.
-pub const FORMAT_VERSION: u32 = 3;
+/// Version 4: the members section after the payload (ensembles). Version 3 files (one pipeline; the line encoder's
+/// settings say whether it reads the shaft lines), version 2 files (band or line encoder, the lines always with
+/// the shaft lines) and version 1 files (band encoder only) are read and converted to one-member ensembles.
+pub const FORMAT_VERSION: u32 = 4;
+/// The first format with a members section.
+const FIRST_ENSEMBLE_FORMAT: u32 = 4;
+/// Most members a model file may hold: each member is one more SVM evaluated per window.
+pub const MAX_MEMBERS: usize = 64;
 /// Largest model file read: real models are a few MB (support vectors of a few thousand windows).
 pub const MAX_FILE_BYTES: u64 = 512 * 1024 * 1024;
 const HEADER_BYTES: usize = 8 + 4 + 8;
@@ -199,6 +210,34 @@ pub struct ModelMetadata {
     pub rig: String,
     pub training: TrainingSummary,
     pub cross_validation: CrossValidationScores,
+    /// The members of an ensemble (absent for a one-member model: `training` and `cross_validation` describe it).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ensemble: Option<EnsembleSummary>,
+}
+
+/// How the members of an ensemble were trained: one member per training set (a simulated-set draw), each with the
+/// encoder and SVM parameters its own search chose. The metadata's `encoder`, `svm`, `training` and
+/// `cross_validation` describe the first member.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EnsembleSummary {
+    /// One per member, in the file's member order.
+    pub members: Vec<MemberSummary>,
+}
+
+/// One member of an ensemble.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MemberSummary {
+    /// Hash of the member's training manifests (hex), as [`TrainingSummary::manifest_hash`].
+    pub manifest_hash: String,
+    /// Training windows per label.
+    pub windows_per_label: BTreeMap<FaultLabel, usize>,
+    /// The member's encoder.
+    pub encoder: EncoderParams,
+    pub svm: SvmParams,
+    /// Leave-one-group-out scores of the member's parameters on its training set.
+    pub cross_validation: CrossValidationScores,
 }
 
 impl ModelMetadata {
@@ -222,7 +261,14 @@ impl ModelMetadata {
             rig: rig.into(),
             training,
             cross_validation,
+            ensemble: None,
         }
+    }
+
+    /// The same metadata describing an ensemble of `members`.
+    pub fn with_ensemble(mut self, members: Vec<MemberSummary>) -> Self {
+        self.ensemble = Some(EnsembleSummary { members });
+        self
     }
 
     /// The same metadata with the demodulation band the training windows were made with.
@@ -256,34 +302,127 @@ mod rfc3339 {
     }
 }
 
-/// A model read back from a file: its metadata and the fitted pipeline, checked to agree.
+/// A model read back from a file: its metadata and the fitted members, checked to agree.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ModelFile {
     pub metadata: ModelMetadata,
+    /// The first member.
     pub pipeline: Pipeline,
+    /// The members after the first (empty for a one-member model).
+    pub other_members: Vec<Pipeline>,
 }
 
-/// Serialise a model to the bytes of a `.spall` file.
+/// Every member's class probabilities for one window and their mean, the ensemble's answer.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MemberProbabilities {
+    /// Mean over members, in the model's class order.
+    pub mean: Vec<f64>,
+    /// One row per member, in member order.
+    pub members: Vec<Vec<f64>>,
+}
+
+impl ModelFile {
+    /// A one-member model.
+    pub fn single(metadata: ModelMetadata, pipeline: Pipeline) -> Self {
+        Self { metadata, pipeline, other_members: Vec::new() }
+    }
+
+    /// Every member, the first first.
+    pub fn members(&self) -> impl Iterator<Item = &Pipeline> {
+        std::iter::once(&self.pipeline).chain(&self.other_members)
+    }
+
+    pub fn member_count(&self) -> usize {
+        1 + self.other_members.len()
+    }
+
+    /// Every member's probabilities for one envelope spectrum (each member reads it with its own encoder), and
+    /// their mean. `first` is the first member's features of it, when the caller has them already.
+    pub fn member_probabilities(
+        &self,
+        spectrum: &EnvelopeSpectrum,
+        first: Option<&[f64]>,
+    ) -> Result<MemberProbabilities, ClassifierError> {
+        let members: Vec<Vec<f64>> = self
+            .members()
+            .enumerate()
+            .map(|(i, m)| match first.filter(|_| i == 0) {
+                Some(features) => m.predict_proba_features(features),
+                None => m.predict_proba_features(&m.encoder().encode(spectrum)?.features),
+            })
+            .collect::<Result<_, _>>()?;
+        Ok(MemberProbabilities { mean: mean_rows(&members), members })
+    }
+
+    /// The ensemble's answer: per window, the members' mean probability of their answers `per_member` (one list of
+    /// window answers per member, in member order).
+    pub fn mean_answers(&self, per_member: &[Vec<Diagnosis>]) -> Vec<Diagnosis> {
+        let classes = self.pipeline.classes();
+        let windows = per_member.first().map_or(0, Vec::len);
+        (0..windows)
+            .map(|i| {
+                let rows: Vec<Vec<f64>> =
+                    per_member.iter().map(|d| classes.iter().map(|c| d[i].score(*c)).collect()).collect();
+                Diagnosis::from_probabilities(classes, &mean_rows(&rows))
+            })
+            .collect()
+    }
+
+    pub fn to_bytes(&self) -> Result<Vec<u8>, ModelFileError> {
+        ensemble_to_bytes(&self.metadata, &self.pipeline, &self.other_members)
+    }
+}
+
+/// The element-wise mean of equally long rows, summed in row order (one row is returned exactly).
+fn mean_rows(rows: &[Vec<f64>]) -> Vec<f64> {
+    let n = rows.len() as f64;
+    let width = rows.first().map_or(0, Vec::len);
+    (0..width).map(|k| rows.iter().map(|r| r[k]).sum::<f64>() / n).collect()
+}
+
+/// Serialise a one-member model to the bytes of a `.spall` file.
 pub fn to_bytes(metadata: &ModelMetadata, pipeline: &Pipeline) -> Result<Vec<u8>, ModelFileError> {
-    check_agreement(metadata, pipeline)?;
+    ensemble_to_bytes(metadata, pipeline, &[])
+}
+
+/// Serialise a model of members `pipeline` (the first) and `others` to the bytes of a `.spall` file.
+pub fn ensemble_to_bytes(
+    metadata: &ModelMetadata,
+    pipeline: &Pipeline,
+    others: &[Pipeline],
+) -> Result<Vec<u8>, ModelFileError> {
+    check_members(metadata, pipeline, others)?;
     metadata.validate()?;
     let json = serde_json::to_vec_pretty(metadata).map_err(|e| ModelFileError::Metadata { reason: e.to_string() })?;
     let payload = postcard::to_allocvec(pipeline).map_err(|e| ModelFileError::Payload { reason: e.to_string() })?;
-    let mut out = Vec::with_capacity(HEADER_BYTES + json.len() + 8 + payload.len() + 4);
+    let members = postcard::to_allocvec(others).map_err(|e| ModelFileError::Payload { reason: e.to_string() })?;
+    let mut out = Vec::with_capacity(HEADER_BYTES + json.len() + 8 + payload.len() + 8 + members.len() + 4);
     out.extend_from_slice(&MAGIC);
     out.extend_from_slice(&FORMAT_VERSION.to_le_bytes());
     out.extend_from_slice(&(json.len() as u64).to_le_bytes());
     out.extend_from_slice(&json);
     out.extend_from_slice(&(payload.len() as u64).to_le_bytes());
     out.extend_from_slice(&payload);
+    out.extend_from_slice(&(members.len() as u64).to_le_bytes());
+    out.extend_from_slice(&members);
     let crc = crc32fast::hash(&out);
     out.extend_from_slice(&crc.to_le_bytes());
     Ok(out)
 }
 
-/// Write a model file with [`crate::persist::write_atomically`], so a crash never leaves half a model.
+/// Write a one-member model file with [`crate::persist::write_atomically`], so a crash never leaves half a model.
 pub fn save(path: &Path, metadata: &ModelMetadata, pipeline: &Pipeline) -> Result<(), ModelFileError> {
-    let bytes = to_bytes(metadata, pipeline)?;
+    save_ensemble(path, metadata, pipeline, &[])
+}
+
+/// Write a model of members `pipeline` (the first) and `others`, as [`save`].
+pub fn save_ensemble(
+    path: &Path,
+    metadata: &ModelMetadata,
+    pipeline: &Pipeline,
+    others: &[Pipeline],
+) -> Result<(), ModelFileError> {
+    let bytes = ensemble_to_bytes(metadata, pipeline, others)?;
     crate::persist::write_atomically(path, &bytes)
         .map_err(|source| ModelFileError::Io { path: path.to_path_buf(), source })
 }
@@ -336,11 +475,12 @@ impl<'a> Reader<'a> {
     }
 }
 
-/// The checked sections of a file: its format version, metadata JSON and payload.
+/// The checked sections of a file: its format version, metadata JSON, payload and (format 4) members.
 struct Sections<'a> {
     version: u32,
     metadata: &'a [u8],
     payload: &'a [u8],
+    members: Option<&'a [u8]>,
 }
 
 /// Parse and check the bytes of a `.spall` file.
@@ -350,13 +490,14 @@ pub fn from_bytes(bytes: &[u8]) -> Result<ModelFile, ModelFileError> {
         serde_json::from_slice(sections.metadata).map_err(|e| ModelFileError::Metadata { reason: e.to_string() })?;
     metadata.validate()?;
     let pipeline = decode_pipeline(sections.version, sections.payload)?;
-    if !pipeline.is_consistent() {
-        return Err(ModelFileError::Payload {
-            reason: "the scaler, SVM and encoder disagree on the number of features or classes".to_string(),
-        });
-    }
-    check_agreement(&metadata, &pipeline)?;
-    Ok(ModelFile { metadata, pipeline })
+    let other_members = match sections.members {
+        None => Vec::new(),
+        Some(bytes) => postcard::from_bytes::<Vec<Pipeline>>(bytes).map_err(|e| ModelFileError::Payload {
+            reason: format!("the members section (pipelines after the first) does not decode: {e}"),
+        })?,
+    };
+    check_members(&metadata, &pipeline, &other_members)?;
+    Ok(ModelFile { metadata, pipeline, other_members })
 }
 
 /// Magic, version, lengths and checksum, in that order (module docs).
@@ -385,6 +526,12 @@ fn sections(bytes: &[u8]) -> Result<Sections<'_>, ModelFileError> {
     let metadata = r.take(metadata_len, "metadata")?;
     let payload_len = r.u64("payload length")?;
     let payload = r.take(payload_len, "payload")?;
+    let members = if version >= FIRST_ENSEMBLE_FORMAT {
+        let members_len = r.u64("members length")?;
+        Some(r.take(members_len, "members")?)
+    } else {
+        None
+    };
     let covered = r.pos;
     let stored = u32::from_le_bytes(r.array("checksum")?);
     if r.pos < bytes.len() {
@@ -394,7 +541,7 @@ fn sections(bytes: &[u8]) -> Result<Sections<'_>, ModelFileError> {
     if stored != computed {
         return Err(ModelFileError::Checksum { stored, computed });
     }
-    Ok(Sections { version, metadata, payload })
+    Ok(Sections { version, metadata, payload, members })
 }
 
 /// The pipeline of a payload of format `version`, older formats converted.
@@ -411,6 +558,55 @@ fn decode_pipeline(version: u32, payload: &[u8]) -> Result<Pipeline, ModelFileEr
             reason: format!("format {version} payload (encoder, scaler, SVM) does not decode: {e}"),
         }),
     }
+}
+
+/// Every member consistent in itself and with the metadata, and as many members as the metadata's `ensemble` lists.
+fn check_members(metadata: &ModelMetadata, pipeline: &Pipeline, others: &[Pipeline]) -> Result<(), ModelFileError> {
+    let count = 1 + others.len();
+    if count > MAX_MEMBERS {
+        return Err(ModelFileError::Payload {
+            reason: format!("{count} members, more than the {MAX_MEMBERS} allowed"),
+        });
+    }
+    let listed = metadata.ensemble.as_ref().map_or(1, |e| e.members.len());
+    if listed != count {
+        let (metadata, payload) = (format!("{listed} members"), format!("{count} members"));
+        return Err(ModelFileError::Inconsistent { field: "ensemble.members", metadata, payload });
+    }
+    for member in std::iter::once(pipeline).chain(others) {
+        if !member.is_consistent() {
+            return Err(ModelFileError::Payload {
+                reason: "the scaler, SVM and encoder disagree on the number of features or classes".to_string(),
+            });
+        }
+    }
+    check_agreement(metadata, pipeline)?;
+    let Some(ensemble) = &metadata.ensemble else { return Ok(()) };
+    for (summary, member) in ensemble.members.iter().zip(std::iter::once(pipeline).chain(others)) {
+        let described = ModelMetadata {
+            encoder: summary.encoder,
+            svm: summary.svm,
+            training: TrainingSummary {
+                windows_per_label: summary.windows_per_label.clone(),
+                ..metadata.training.clone()
+            },
+            ..metadata.clone()
+        };
+        check_agreement(&described, member).map_err(|e| match e {
+            ModelFileError::Inconsistent { field, metadata, payload } => ModelFileError::Inconsistent {
+                field: match field {
+                    "encoder" => "ensemble.members.encoder",
+                    "svm" => "ensemble.members.svm",
+                    "classes" => "classes (of a member)",
+                    _ => "ensemble.members.windows_per_label",
+                },
+                metadata,
+                payload,
+            },
+            other => other,
+        })?;
+    }
+    Ok(())
 }
 
 fn check_agreement(metadata: &ModelMetadata, pipeline: &Pipeline) -> Result<(), ModelFileError> {
@@ -570,28 +766,119 @@ mod tests {
         assert!(err.to_string().contains("not/here.spall"), "{err}");
     }
 
-    /// A file as an older format version wrote it, with a right checksum.
+    /// A file as an older format version (1-3: no members section) wrote it, with a right checksum.
     fn sealed_as_version(version: u32, metadata_json: &[u8], payload: &[u8]) -> Vec<u8> {
-        let mut bytes = reseal(metadata_json, payload);
-        bytes[8..12].copy_from_slice(&version.to_le_bytes());
-        let covered = bytes.len() - 4;
-        let crc = crc32fast::hash(&bytes[..covered]);
-        bytes[covered..].copy_from_slice(&crc.to_le_bytes());
-        bytes
+        assert!(version < FIRST_ENSEMBLE_FORMAT);
+        seal(version, metadata_json, payload, None)
     }
 
     /// A file whose checksum is right but whose contents disagree must still be refused.
     fn reseal(metadata_json: &[u8], payload: &[u8]) -> Vec<u8> {
+        seal(FORMAT_VERSION, metadata_json, payload, Some(&postcard::to_allocvec(&Vec::<Pipeline>::new()).unwrap()))
+    }
+
+    fn seal(version: u32, metadata_json: &[u8], payload: &[u8], members: Option<&[u8]>) -> Vec<u8> {
         let mut out = Vec::new();
         out.extend_from_slice(&MAGIC);
-        out.extend_from_slice(&FORMAT_VERSION.to_le_bytes());
+        out.extend_from_slice(&version.to_le_bytes());
         out.extend_from_slice(&(metadata_json.len() as u64).to_le_bytes());
         out.extend_from_slice(metadata_json);
         out.extend_from_slice(&(payload.len() as u64).to_le_bytes());
         out.extend_from_slice(payload);
+        if let Some(members) = members {
+            out.extend_from_slice(&(members.len() as u64).to_le_bytes());
+            out.extend_from_slice(members);
+        }
         let crc = crc32fast::hash(&out);
         out.extend_from_slice(&crc.to_le_bytes());
         out
+    }
+
+    /// A second member: the small model's pipeline fitted on another draw of its training set.
+    fn another_member() -> Pipeline {
+        let (spectra, labels) = crate::classifier::pipeline_test_support::set(4, 91);
+        let (_, pipeline) = small_model();
+        let encoder = pipeline.encoder().clone();
+        let svm = pipeline.svm().params().check().unwrap();
+        Pipeline::fit(encoder, &svm, &spectra, &labels).unwrap()
+    }
+
+    fn member_summary(metadata: &ModelMetadata) -> MemberSummary {
+        MemberSummary {
+            manifest_hash: metadata.training.manifest_hash.clone(),
+            windows_per_label: metadata.training.windows_per_label.clone(),
+            encoder: metadata.encoder,
+            svm: metadata.svm,
+            cross_validation: metadata.cross_validation.clone(),
+        }
+    }
+
+    /// An ensemble round-trips bit for bit, answers its members' mean (each member with its own encoder), and a
+    /// file whose member count or members disagree with its metadata is refused, as is a format-3 file that claims
+    /// members.
+    #[test]
+    fn an_ensemble_round_trips_and_answers_the_members_mean() {
+        let (metadata, pipeline) = small_model();
+        let other = another_member();
+        assert_ne!(other, pipeline);
+        let (_, line_metadata, line_pipeline) = line_model(false);
+        let mut line_summary = member_summary(&line_metadata);
+        line_summary.windows_per_label = metadata.training.windows_per_label.clone();
+        let summaries = vec![member_summary(&metadata), member_summary(&metadata), line_summary];
+        let metadata = metadata.with_ensemble(summaries);
+        let others = [other.clone(), line_pipeline.clone()];
+        let bytes = ensemble_to_bytes(&metadata, &pipeline, &others).unwrap();
+        let loaded = from_bytes(&bytes).unwrap();
+        assert_eq!(loaded.member_count(), 3);
+        assert_eq!((&loaded.pipeline, &loaded.other_members[..]), (&pipeline, &others[..]));
+        assert_eq!(loaded.to_bytes().unwrap(), bytes);
+        let (spectra, _) = crate::classifier::pipeline_test_support::set(5, 77);
+        let answers = |m: &Pipeline| -> Vec<Diagnosis> { spectra.iter().map(|s| m.predict(s).unwrap()).collect() };
+        let batch = loaded.mean_answers(&[answers(&pipeline), answers(&other), answers(&line_pipeline)]);
+        for (spectrum, from_batch) in spectra.iter().zip(&batch) {
+            let expected: Vec<Vec<f64>> = [&pipeline, &other, &line_pipeline]
+                .iter()
+                .map(|m| m.predict_proba_features(&m.encoder().encode(spectrum).unwrap().features).unwrap())
+                .collect();
+            let p = loaded.member_probabilities(spectrum, None).unwrap();
+            assert_eq!(p.members, expected);
+            let first = pipeline.encoder().encode(spectrum).unwrap().features;
+            assert_eq!(loaded.member_probabilities(spectrum, Some(&first)).unwrap(), p);
+            for k in 0..p.mean.len() {
+                let mean = expected.iter().map(|e| e[k]).sum::<f64>() / 3.0;
+                assert!((p.mean[k] - mean).abs() < 1e-15);
+                assert!((from_batch.score(pipeline.classes()[k]) - p.mean[k]).abs() < 1e-12);
+            }
+        }
+        // One member: the mean is the member's probability, bit for bit.
+        let single = ModelFile::single(small_model().0, pipeline.clone());
+        for s in &spectra {
+            let direct = pipeline.predict_proba_features(&pipeline.encoder().encode(s).unwrap().features).unwrap();
+            assert_eq!(single.member_probabilities(s, None).unwrap().mean, direct);
+        }
+
+        let members_bytes = postcard::to_allocvec(&others).unwrap();
+        let json = serde_json::to_vec(&metadata).unwrap();
+        let payload = postcard::to_allocvec(&pipeline).unwrap();
+        let lone = serde_json::to_vec(&small_model().0).unwrap();
+        let miscounted = seal(FORMAT_VERSION, &lone, &payload, Some(&members_bytes));
+        assert!(matches!(from_bytes(&miscounted), Err(ModelFileError::Inconsistent { field: "ensemble.members", .. })));
+        assert!(matches!(
+            from_bytes(&reseal(&json, &payload)),
+            Err(ModelFileError::Inconsistent { field: "ensemble.members", .. })
+        ));
+        // The line member where the metadata lists a band member: refused.
+        let swapped = postcard::to_allocvec(&[line_pipeline.clone(), other.clone()]).unwrap();
+        let mixed = seal(FORMAT_VERSION, &json, &payload, Some(&swapped));
+        assert!(matches!(
+            from_bytes(&mixed),
+            Err(ModelFileError::Inconsistent { field: "ensemble.members.encoder", .. })
+        ));
+        assert!(ensemble_to_bytes(&line_metadata, &pipeline, &[]).is_err());
+        let as_v3 = sealed_as_version(3, &json, &payload);
+        assert!(matches!(from_bytes(&as_v3), Err(ModelFileError::Inconsistent { field: "ensemble.members", .. })));
+        let garbage = seal(FORMAT_VERSION, &json, &payload, Some(&[2, 0xff]));
+        assert!(matches!(from_bytes(&garbage), Err(ModelFileError::Payload { .. })));
     }
 
     #[test]

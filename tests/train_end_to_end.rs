@@ -115,14 +115,7 @@ fn train_save_load_evaluate_learns_the_synthetic_classes() {
 
     // Fresh recordings of other bearings at other speeds, with ball records the model never saw.
     let test = write_set(dir.path(), "test", &[CLASSES[0], CLASSES[1], CLASSES[2], FaultLabel::Ball], 2, 2, false);
-    let report = evaluate_manifests(
-        &loaded.metadata,
-        &loaded.pipeline,
-        &[test],
-        &EvaluateOptions::default(),
-        &AtomicBool::new(false),
-    )
-    .unwrap();
+    let report = evaluate_manifests(&loaded, &[test], &EvaluateOptions::default(), &AtomicBool::new(false)).unwrap();
     assert_eq!(report.windows, 32);
     assert_eq!(report.overall.confusion.total(), 24, "ball windows are not scored");
     assert_eq!(report.overall.accuracy, Some(1.0), "{:?}", report.overall.confusion);

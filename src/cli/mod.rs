@@ -428,7 +428,7 @@ fn diagnose_files(args: &DiagnoseArgs, out: &mut dyn Write) -> anyhow::Result<()
         for c in &classes {
             write!(out, " {:>10}", c.as_str())?;
         }
-        writeln!(out, "  windows  fault lines (x background, 1st harmonic)  warnings")?;
+        writeln!(out, " agreement  windows  fault lines (x background, 1st harmonic)  warnings")?;
         for r in &results {
             match (&r.diagnosis, &r.error) {
                 (Some(d), _) => {
@@ -436,6 +436,7 @@ fn diagnose_files(args: &DiagnoseArgs, out: &mut dyn Write) -> anyhow::Result<()
                     for c in &classes {
                         write!(out, " {:>10.3}", d.scores.get(c).copied().unwrap_or(0.0))?;
                     }
+                    write!(out, " {:>9.2}", d.agreement)?;
                     let warnings: Vec<&str> = d.warnings.iter().map(|w| w.code.as_str()).collect();
                     let lines: Vec<String> = d
                         .lines

@@ -1,5 +1,5 @@
-//! `spall train`, `spall evaluate` and `spall model inspect`: thin wrappers over [`crate::training::run`] and
-//! [`crate::model_file`].
+//! `spall train`, `spall evaluate` and `spall model inspect`: thin wrappers over [`crate::training::run`],
+//! [`crate::training::ensemble`] and [`crate::model_file`].
 
 use std::io::{IsTerminal, Write};
 use std::path::PathBuf;
@@ -9,17 +9,22 @@ use anyhow::Context;
 use serde::Serialize;
 
 use crate::features::EncoderKind;
+use crate::training::ensemble::train_ensemble;
 use crate::training::run::{
-    evaluate_manifests, train_from_manifests, EvaluateOptions, EvaluationReport, TrainOptions, TrainValidOptions,
-    TrainedModel,
+    evaluate_manifests, EvaluateOptions, EvaluationReport, TrainOptions, TrainValidOptions, TrainedModel,
 };
 use crate::training::search::{CandidateParams, KernelKind, SearchBounds};
 
 #[derive(Debug, clap::Args)]
 pub struct TrainArgs {
     /// A dataset manifest (CSV); repeat for several. Optional columns `start_s`/`end_s` restrict each record.
+    /// With `--members N`, the manifests are N equal consecutive groups, one member's training set each.
     #[arg(long = "data", required = true)]
     pub data: Vec<PathBuf>,
+    /// Members of the ensemble: one per simulated-set draw (`spall dataset --preset P --seed S` per draw), each
+    /// searched and trained on its group of `--data` manifests; the model answers the members' mean probability.
+    #[arg(long, default_value_t = 1)]
+    pub members: usize,
     /// Where to write the model (`.spall`).
     #[arg(long)]
     pub out: PathBuf,
@@ -126,6 +131,10 @@ struct TrainReport<'a> {
     best: CandidateParams,
     needed_order: f64,
     cross_validation: &'a crate::model_file::CrossValidationScores,
+    members: usize,
+    /// Each member's leave-one-group-out error at its chosen parameters (ensembles only).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    member_errors: Vec<f64>,
     windows_per_label: &'a std::collections::BTreeMap<crate::domain::FaultLabel, usize>,
     windows_per_group: &'a std::collections::BTreeMap<String, usize>,
     calls: Vec<CallSummary>,
@@ -134,7 +143,8 @@ struct TrainReport<'a> {
 pub fn train(args: &TrainArgs, out: &mut dyn Write) -> anyhow::Result<()> {
     let opts = train_options(args)?;
     let terminal = std::io::stderr().is_terminal();
-    let bar = progress_bar(args.calls, terminal);
+    let draws = draws(&args.data, args.members)?;
+    let bar = progress_bar(args.calls * draws.len(), terminal);
     let progress = |done: usize, total: usize| {
         if terminal {
             bar.set_position(done as u64);
@@ -143,12 +153,24 @@ pub fn train(args: &TrainArgs, out: &mut dyn Write) -> anyhow::Result<()> {
         }
     };
     let cancel = AtomicBool::new(false);
-    let model = with_threads(args.threads, || train_from_manifests(&args.data, &opts, &progress, &cancel))??;
+    let model = with_threads(args.threads, || train_ensemble(&draws, &opts, &progress, &cancel))??;
     bar.finish_and_clear();
     model.save(&args.out).with_context(|| format!("writing {}", args.out.display()))?;
     serde_json::to_writer_pretty(&mut *out, &train_report(&args.out, &model))?;
     writeln!(out)?;
     Ok(())
+}
+
+/// The `--data` manifests as `members` equal consecutive groups, one per member.
+fn draws(data: &[PathBuf], members: usize) -> anyhow::Result<Vec<Vec<PathBuf>>> {
+    if members == 0 || data.len() % members != 0 {
+        anyhow::bail!(
+            "--members {members}: give the same number of --data manifests for every member ({} given, not a \
+             multiple of {members})",
+            data.len()
+        );
+    }
+    Ok(data.chunks(data.len() / members).map(<[PathBuf]>::to_vec).collect())
 }
 
 /// The training settings the flags give, checked.
@@ -210,6 +232,13 @@ fn train_report<'a>(path: &'a PathBuf, model: &'a TrainedModel) -> TrainReport<'
         best: model.best,
         needed_order: model.needed_order,
         cross_validation: &model.metadata.cross_validation,
+        members: 1 + model.other_members.len(),
+        member_errors: model
+            .metadata
+            .ensemble
+            .iter()
+            .flat_map(|e| e.members.iter().map(|m| m.cross_validation.mean_error))
+            .collect(),
         windows_per_label: &model.metadata.training.windows_per_label,
         windows_per_group: &model.metadata.training.windows_per_group,
         calls: model
@@ -312,9 +341,7 @@ pub fn evaluate(args: &EvaluateArgs, out: &mut dyn Write) -> anyhow::Result<()> 
     let model = crate::model_file::load(&args.model)?;
     let opts = EvaluateOptions { window_s: args.window_s, target_sample_rate_hz: args.sample_rate_hz };
     let cancel = AtomicBool::new(false);
-    let report = with_threads(args.threads, || {
-        evaluate_manifests(&model.metadata, &model.pipeline, &args.data, &opts, &cancel)
-    })??;
+    let report = with_threads(args.threads, || evaluate_manifests(&model, &args.data, &opts, &cancel))??;
     out.write_all(format_report(&report).as_bytes())?;
     if let Some(path) = &args.json {
         let json = serde_json::to_vec_pretty(&report)?;

@@ -5,6 +5,7 @@ use std::collections::BTreeMap;
 
 use serde::Serialize;
 
+use super::agreement::{agreement, MemberMeans};
 use super::evidence::{add_to_mean, Evidence, LineEvidence, LineEvidenceMean, SpectrumEvidenceMean};
 use super::window::WindowAnalysis;
 use crate::classifier::Diagnosis;
@@ -18,6 +19,8 @@ pub struct WindowDiagnosis {
     pub start_s: f64,
     pub label: FaultLabel,
     pub scores: BTreeMap<FaultLabel, f64>,
+    /// Share of the model's members whose own answer is `label` (`agreement`).
+    pub agreement: f64,
 }
 
 /// The windows' answers and means so far.
@@ -27,6 +30,7 @@ pub(super) struct RecordAggregate {
     count: usize,
     windows: Vec<WindowDiagnosis>,
     mean_probabilities: Vec<f64>,
+    member_means: MemberMeans,
     lines: LineEvidenceMean,
     /// Only when the caller asked for the evidence spectrum.
     spectrum: Option<SpectrumEvidenceMean>,
@@ -36,6 +40,7 @@ pub(super) struct RecordAggregate {
 #[derive(Debug, Clone, PartialEq)]
 pub(super) struct RecordAnswer {
     pub(super) diagnosis: Diagnosis,
+    pub(super) agreement: f64,
     pub(super) windows: Vec<WindowDiagnosis>,
     pub(super) lines: Vec<LineEvidence>,
     pub(super) evidence: Option<Evidence>,
@@ -47,6 +52,7 @@ impl RecordAggregate {
         let classes = model.pipeline.classes().to_vec();
         Self {
             mean_probabilities: vec![0.0; classes.len()],
+            member_means: MemberMeans::new(model.member_count(), classes.len(), count),
             classes,
             count,
             windows: Vec::with_capacity(count),
@@ -59,12 +65,14 @@ impl RecordAggregate {
     pub(super) fn add(&mut self, window: WindowAnalysis) {
         self.lines.add(window.index, &window.spectrum);
         add_to_mean(&mut self.mean_probabilities, &window.probabilities, self.count);
+        self.member_means.add(&window.member_probabilities);
         let answer = Diagnosis::from_probabilities(&self.classes, &window.probabilities);
         self.windows.push(WindowDiagnosis {
             index: window.index,
             start_s: window.start_s,
             label: answer.label,
             scores: answer.scores,
+            agreement: agreement(&window.probabilities, &window.member_probabilities),
         });
         if let Some(spectrum) = &mut self.spectrum {
             spectrum.add(&window.spectrum, &window.encoded);
@@ -75,6 +83,7 @@ impl RecordAggregate {
     pub(super) fn finish(self, shaft: ShaftSpeed, needed_order: f64) -> RecordAnswer {
         RecordAnswer {
             diagnosis: Diagnosis::from_probabilities(&self.classes, &self.mean_probabilities),
+            agreement: self.member_means.agreement(&self.mean_probabilities),
             windows: self.windows,
             lines: self.lines.finish(shaft),
             evidence: self.spectrum.map(|s| s.finish(needed_order)),

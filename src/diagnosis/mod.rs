@@ -3,7 +3,7 @@
 //!
 //! The record is cut into non-overlapping windows of the model's training window (or `window_s`); each window's
 //! envelope spectrum, demodulated in the band the model was trained with (its metadata's `demodulation`), goes
-//! through the model; the record's scores are the mean of the windows' probabilities and its
+//! through the model (every member of an ensemble; the window's scores are the members' mean); the record's scores are the mean of the windows' probabilities and its
 //! label the most probable class. A record shorter than one window is diagnosed whole, with a warning, as long as
 //! its spectrum still reaches the orders the model reads; otherwise it is an error.
 //!
@@ -11,15 +11,17 @@
 //! types before it):
 //! 1. `prepare`: the acquisition checked (clipping, silence) and the record brought to the model's rate;
 //! 2. `plan`: the window length, the checks that the model's features fit the record, the windows;
-//! 3. `window`: one window's spectrum, features and probabilities;
+//! 3. `window`: one window's spectrum, features and probabilities (every member's and their mean);
 //! 4. `aggregate`: the windows gathered into the record's answer, with the `evidence` (characteristic lines and,
-//!    on request, the mean spectrum).
+//!    on request, the mean spectrum) and the members' `agreement` (the share of members whose own answer is the
+//!    model's: 1 for a one-member model).
 //!
 //! A new check of the record is one more function in `prepare` adding to its warnings; a new figure per window is
 //! one more field of the window's analysis and of [`WindowDiagnosis`]; a new figure per record is one more mean in
 //! the aggregate and one more field of [`RecordDiagnosis`].
 
 mod aggregate;
+mod agreement;
 mod error;
 mod evidence;
 mod plan;
@@ -53,6 +55,8 @@ pub struct CharacteristicFrequencies {
 pub struct RecordDiagnosis {
     pub label: FaultLabel,
     pub scores: BTreeMap<FaultLabel, f64>,
+    /// Share of the model's members whose own answer for the record is `label` (module `agreement`).
+    pub agreement: f64,
     pub sample_rate_hz: f64,
     pub shaft_speed_rpm: f64,
     pub duration_s: f64,
@@ -106,6 +110,7 @@ pub fn diagnose(
     Ok(RecordDiagnosis {
         label: answer.diagnosis.label,
         scores: answer.diagnosis.scores,
+        agreement: answer.agreement,
         sample_rate_hz: record.sample_rate.hz(),
         shaft_speed_rpm: shaft.rpm(),
         duration_s: record.duration_s(),

@@ -41,12 +41,14 @@ pub(super) fn plan_windows(
     shaft: ShaftSpeed,
     window_s: f64,
 ) -> Result<WindowPlan, DiagnosisError> {
-    let encoder = model.pipeline.encoder();
     let (samples, sample_rate) = (record.samples.len(), record.sample_rate);
     let fs = sample_rate.hz();
 
-    // The encoder reads a fixed band of orders: the sample rate must reach it at this speed.
-    let needed_order = encoder_reach(encoder, window_s, fs, shaft)?;
+    // Each member's encoder reads a fixed band of orders: the sample rate must reach the highest at this speed.
+    let mut needed_order = 0.0_f64;
+    for member in model.members() {
+        needed_order = needed_order.max(encoder_reach(member.encoder(), window_s, fs, shaft)?);
+    }
     let needed_hz = needed_order * shaft.hz();
     if needed_hz >= sample_rate.nyquist_hz() {
         return Err(DiagnosisError::SampleRateTooLow {
@@ -61,7 +63,7 @@ pub(super) fn plan_windows(
     // A band must span a few bins, or the features of a short record are not comparable to the training ones.
     let window_len = window_len_for(window_s, fs);
     let record_order_step = fs / samples.max(1) as f64 / shaft.hz();
-    let span = narrowest_read(encoder);
+    let span = model.members().map(|m| narrowest_read(m.encoder())).fold(f64::INFINITY, f64::min);
     if samples < window_len && span / record_order_step < MIN_BINS_PER_BAND {
         return Err(DiagnosisError::TooShort {
             samples,

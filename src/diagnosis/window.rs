@@ -1,5 +1,5 @@
 //! Step 3, one window through the model: its envelope spectrum (demodulated in the model's band), its features and
-//! the model's probabilities for them.
+//! the model's probabilities for them (every member's and their mean).
 
 use std::ops::Range;
 
@@ -16,8 +16,10 @@ pub(super) struct WindowAnalysis {
     pub(super) start_s: f64,
     pub(super) spectrum: EnvelopeSpectrum,
     pub(super) encoded: EncodedFeatures,
-    /// One per class of the model, in its class order.
+    /// One per class of the model, in its class order: the members' mean.
     pub(super) probabilities: Vec<f64>,
+    /// Each member's probabilities, in member order.
+    pub(super) member_probabilities: Vec<Vec<f64>>,
 }
 
 /// Analyses the windows of one record, reusing one workspace.
@@ -56,12 +58,18 @@ impl<'a> WindowAnalyser<'a> {
             .map_err(|source| DiagnosisError::Signal { source })?;
         let encoded =
             self.model.pipeline.encoder().encode(&spectrum).map_err(|e| self.feature_error(e, window, &spectrum))?;
-        let probabilities = self
-            .model
-            .pipeline
-            .predict_proba_features(&encoded.features)
-            .map_err(|source| DiagnosisError::Model { source })?;
-        Ok(WindowAnalysis { index, start_s, spectrum, encoded, probabilities })
+        let members = self.model.member_probabilities(&spectrum, Some(&encoded.features)).map_err(|e| match e {
+            crate::classifier::ClassifierError::Feature(f) => self.feature_error(f, window, &spectrum),
+            source => DiagnosisError::Model { source },
+        })?;
+        Ok(WindowAnalysis {
+            index,
+            start_s,
+            spectrum,
+            encoded,
+            probabilities: members.mean,
+            member_probabilities: members.members,
+        })
     }
 
     /// A window whose spectrum stops short of the encoder's orders is a record too short for the model.

@@ -1,5 +1,5 @@
 //! Training: windows, grouped cross-validation, Bayesian optimisation of the pipeline's parameters and the
-//! arithmetic of evaluation.
+//! arithmetic of evaluation; ensembles of models trained on different simulated-set draws ([`ensemble`]).
 //!
 //! Conventions:
 //! - a sample is one window of a record; windows of one record share the record's group (the physical bearing),
@@ -10,6 +10,7 @@
 
 pub mod bayesopt;
 pub mod cv;
+pub mod ensemble;
 pub mod evaluate;
 pub mod run;
 pub mod search;

@@ -66,6 +66,14 @@ pub enum RunError {
     NoBearing,
     #[error("the training set has only {label}; a model needs at least two classes")]
     OneClass { label: FaultLabel },
+    #[error("an ensemble needs at least one draw (one set of training manifests per member), got none")]
+    NoDraws,
+    #[error("an ensemble of {draws} members is more than the {max} a model file holds")]
+    TooManyDraws { draws: usize, max: usize },
+    #[error("ensemble member {member} is trained on classes {found:?}, but member 1 on {expected:?}")]
+    MemberClasses { member: usize, found: Vec<FaultLabel>, expected: Vec<FaultLabel> },
+    #[error("ensemble member {member}'s manifests state bearing {found:?}, but member 1's {expected:?}")]
+    MemberBearing { member: usize, found: Box<BearingGeometry>, expected: Box<BearingGeometry> },
     #[error("cancelled")]
     Cancelled,
     #[error(transparent)]

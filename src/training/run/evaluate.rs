@@ -1,4 +1,4 @@
-//! Evaluation: a model's pipeline on every window of the manifests, scored per window, group, speed and record
+//! Evaluation: a model (every member) on every window of the manifests, scored per window, group, speed and record
 //! (module docs of [`super`]).
 
 use std::collections::BTreeMap;
@@ -10,10 +10,10 @@ use serde::{Deserialize, Serialize};
 
 use super::error::RunError;
 use super::load::{load_windows, LoadOptions, WindowInfo};
-use crate::classifier::{ClassifierError, Diagnosis, Pipeline};
+use crate::classifier::{ClassifierError, Diagnosis};
 use crate::domain::FaultLabel;
 use crate::formats::ReadLimits;
-use crate::model_file::ModelMetadata;
+use crate::model_file::ModelFile;
 use crate::training::evaluate::{evaluate, majority_vote, ConfusionMatrix, Evaluation, KeyScore};
 
 /// Settings of [`evaluate_manifests`].
@@ -65,12 +65,12 @@ impl EvaluationReport {
 
 /// Diagnose every window of the manifests with the model and score the diagnoses (module docs).
 pub fn evaluate_manifests(
-    metadata: &ModelMetadata,
-    pipeline: &Pipeline,
+    model: &ModelFile,
     manifests: &[PathBuf],
     opts: &EvaluateOptions,
     cancel: &AtomicBool,
 ) -> Result<EvaluationReport, RunError> {
+    let (metadata, pipeline) = (&model.metadata, &model.pipeline);
     let window_s = opts.window_s.unwrap_or(metadata.training.window_s);
     let [rate_lo, rate_hi] = metadata.training.sample_rate_hz_range.hz();
     let target = opts.target_sample_rate_hz.or((rate_lo == rate_hi).then_some(rate_lo));
@@ -82,13 +82,20 @@ pub fn evaluate_manifests(
         demodulation: metadata.demodulation,
     };
     let loaded = load_windows(manifests, &load, cancel)?;
-    let encoder = pipeline.encoder();
-    let rows: Vec<Vec<f64>> = loaded
-        .spectra
-        .par_iter()
-        .map(|w| Ok(encoder.encode_normalised(&w.normalised, w.order_step)?.features))
-        .collect::<Result<_, ClassifierError>>()?;
-    let diagnoses: Vec<Diagnosis> = pipeline.predict_features_rows(&rows)?;
+    // Each member reads the windows with its own encoder; the answer is the members' mean probability.
+    let per_member: Vec<Vec<Diagnosis>> = model
+        .members()
+        .map(|member| {
+            let encoder = member.encoder();
+            let rows: Vec<Vec<f64>> = loaded
+                .spectra
+                .par_iter()
+                .map(|w| Ok(encoder.encode_normalised(&w.normalised, w.order_step)?.features))
+                .collect::<Result<_, ClassifierError>>()?;
+            member.predict_features_rows(&rows)
+        })
+        .collect::<Result<_, _>>()?;
+    let diagnoses: Vec<Diagnosis> = model.mean_answers(&per_member);
     let truth: Vec<FaultLabel> = loaded.info.iter().map(|w| w.label).collect();
     let predicted: Vec<FaultLabel> = diagnoses.iter().map(|d| d.label).collect();
     let classes = pipeline.classes();

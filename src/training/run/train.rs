@@ -14,7 +14,7 @@ use crate::dsp::BandSelection;
 use crate::features::EncoderKind;
 use crate::formats::manifest::Manifest;
 use crate::formats::ReadLimits;
-use crate::model_file::{self, ModelFileError, ModelMetadata, TrainingRange, TrainingSummary};
+use crate::model_file::{self, ModelFile, ModelFileError, ModelMetadata, TrainingRange, TrainingSummary};
 use crate::training::bayesopt::{BayesOptParams, BayesOptValidParams};
 use crate::training::search::{
     CallRecord, CandidateParams, EncoderSearch, KernelKind, LineSearchBounds, SearchBounds, SearchError,
@@ -156,6 +156,22 @@ impl TrainValidOptions {
     pub fn calls(&self) -> usize {
         self.optimiser.params().n_calls
     }
+
+    /// Weight of the mean log-loss in the search objective.
+    pub fn tie_break_weight(&self) -> f64 {
+        self.tie_break.get()
+    }
+
+    /// Length of one window, seconds.
+    pub fn window_s(&self) -> f64 {
+        self.window_s
+    }
+
+    /// The same settings with `rate` as the target rate when none was given (an ensemble's later members train at
+    /// the first member's rate).
+    pub(crate) fn with_default_target_rate(&self, rate: SampleRate) -> Self {
+        Self { target_sample_rate: Some(self.target_sample_rate.unwrap_or(rate)), ..self.clone() }
+    }
 }
 
 /// A trained model with the record of how its parameters were found.
@@ -167,16 +183,67 @@ pub struct TrainedModel {
     pub history: Vec<CallRecord>,
     /// The order every band layout of the search had to reach.
     pub needed_order: f64,
+    /// The members after the first of an ensemble ([`crate::training::ensemble`]); empty for one model.
+    pub other_members: Vec<Pipeline>,
 }
 
 impl TrainedModel {
     pub fn to_bytes(&self) -> Result<Vec<u8>, ModelFileError> {
-        model_file::to_bytes(&self.metadata, &self.pipeline)
+        model_file::ensemble_to_bytes(&self.metadata, &self.pipeline, &self.other_members)
     }
 
     pub fn save(&self, path: &Path) -> Result<(), ModelFileError> {
-        model_file::save(path, &self.metadata, &self.pipeline)
+        model_file::save_ensemble(path, &self.metadata, &self.pipeline, &self.other_members)
     }
+
+    /// The model as loading its file gives it.
+    pub fn to_model_file(&self) -> ModelFile {
+        ModelFile {
+            metadata: self.metadata.clone(),
+            pipeline: self.pipeline.clone(),
+            other_members: self.other_members.clone(),
+        }
+    }
+}
+
+/// What training needs before it reads the windows: the bearing, the search bounds, the encoder searched and how
+/// windows are loaded.
+struct TrainingSetup {
+    bearing: BearingGeometry,
+    bounds: SearchBounds,
+    encoder_search: EncoderSearch,
+    load: LoadOptions,
+}
+
+impl TrainingSetup {
+    fn new(manifests: &[PathBuf], opts: &TrainValidOptions) -> Result<Self, RunError> {
+        let bearing = training_bearing(manifests, opts)?;
+        let (bounds, encoder_search) = search_bounds(opts, bearing.characteristic_orders());
+        let load = LoadOptions {
+            window_s: opts.window_s,
+            target_sample_rate_hz: opts.target_sample_rate.map(SampleRate::hz),
+            keep_bins: Some(match encoder_search {
+                EncoderSearch::Bands => KeepBins::for_bounds(&bounds),
+                EncoderSearch::Lines(lines) => KeepBins::up_to_order(lines),
+            }),
+            limits: ReadLimits::default(),
+            demodulation: opts.demodulation,
+        };
+        Ok(Self { bearing, bounds, encoder_search, load })
+    }
+}
+
+/// The windows of `manifests` as a training set, with their descriptions, the manifests' hash and the classes.
+fn training_set(
+    manifests: &[PathBuf],
+    load: &LoadOptions,
+    cancel: &AtomicBool,
+) -> Result<(TrainingSet, Vec<WindowInfo>, String, Vec<FaultLabel>), RunError> {
+    let LoadedSet { spectra, info, manifest_hash, .. } = load_windows(manifests, load, cancel)?;
+    let labels: Vec<FaultLabel> = info.iter().map(|w| w.label).collect();
+    let classes = classes_of(&labels)?;
+    let set = TrainingSet::new(spectra, labels, info.iter().map(|w| w.group.clone()).collect())?;
+    Ok((set, info, manifest_hash, classes))
 }
 
 /// The highest order the bands must reach to see every class trained, with its first sideband (module docs).
@@ -201,23 +268,9 @@ pub fn train_from_manifests(
     progress: &(dyn Fn(usize, usize) + Sync),
     cancel: &AtomicBool,
 ) -> Result<TrainedModel, RunError> {
-    let bearing = training_bearing(manifests, opts)?;
-    let orders = bearing.characteristic_orders();
-    let (bounds, encoder_search) = search_bounds(opts, orders);
-    let load = LoadOptions {
-        window_s: opts.window_s,
-        target_sample_rate_hz: opts.target_sample_rate.map(SampleRate::hz),
-        keep_bins: Some(match encoder_search {
-            EncoderSearch::Bands => KeepBins::for_bounds(&bounds),
-            EncoderSearch::Lines(lines) => KeepBins::up_to_order(lines),
-        }),
-        limits: ReadLimits::default(),
-        demodulation: opts.demodulation,
-    };
-    let LoadedSet { spectra, info, manifest_hash, .. } = load_windows(manifests, &load, cancel)?;
-    let labels: Vec<FaultLabel> = info.iter().map(|w| w.label).collect();
-    let needed = needed_order(&orders, &classes_of(&labels)?);
-    let set = TrainingSet::new(spectra, labels, info.iter().map(|w| w.group.clone()).collect())?;
+    let TrainingSetup { bearing, bounds, encoder_search, load } = TrainingSetup::new(manifests, opts)?;
+    let (set, info, manifest_hash, classes) = training_set(manifests, &load, cancel)?;
+    let needed = needed_order(&bearing.characteristic_orders(), &classes);
     let search = SearchValidParams::new(bounds, encoder_search, opts.optimiser, opts.tie_break, needed)?;
     let calls = opts.calls();
     progress(0, calls);
@@ -242,6 +295,7 @@ pub fn train_from_manifests(
         best: result.best,
         history: result.history,
         needed_order: needed,
+        other_members: Vec::new(),
     })
 }
 
