@@ -90,6 +90,7 @@ fn group() -> GroupSpec {
         snr_db: Draw::Fixed(10.0),
         healthy_rms_ratio: Draw::Fixed(0.0),
         healthy_samples: 0,
+        sensor_angle_deg: Draw::Uniform([-90.0, 90.0]),
     }
 }
 

@@ -202,7 +202,7 @@ fn draw_location(
 }
 
 /// The simulation of one record: the spec's rig scaled by the drawn factors, the drawn forces (their phases drawn
-/// here, misalignment before looseness), the spall, and the cage's starting angle.
+/// here, misalignment before looseness), the spall, the cage's starting angle and the sensor's direction.
 fn simulation_params(
     spec: &DatasetValidSpec,
     group: &GroupSpec,
@@ -234,6 +234,8 @@ fn simulation_params(
         .duration_s(spec.duration_s)
         .sample_rate_hz(spec.sample_rate_hz)
         .cage_phase_rad(rng.random_range(0.0..TAU));
+    // Drawn last, so a group with a fixed sensor angle (no draw) keeps every other draw as it was.
+    params = params.sensor_angle_deg(group.sensor_angle_deg.sample(rng));
     if let Some(settling_s) = spec.settling_s {
         params = params.settling_s(settling_s);
     }

@@ -163,6 +163,10 @@ pub struct GroupSpec {
     /// Records of the real healthy class this group gets (cut from the healthy sources, with the same noise).
     #[serde(default)]
     pub healthy_samples: u32,
+    /// Direction the sensor reads, degrees from the load axis: a sensor at angle a reads `x cos a + y sin a` of the
+    /// housing's acceleration (0: along the load, as a sensor opposite the load zone reads it).
+    #[serde(default = "zero_draw")]
+    pub sensor_angle_deg: Draw,
 }
 
 fn zero_draw() -> Draw {
@@ -506,6 +510,7 @@ impl GroupSpec {
             ("rig_damping_scale", self.rig_damping_scale, 0.1, 10.0, "between 0.1 and 10"),
             ("snr_db", self.snr_db, -40.0, 200.0, "between -40 and 200 dB"),
             ("healthy_rms_ratio", self.healthy_rms_ratio, 0.0, 100.0, "between 0 and 100"),
+            ("sensor_angle_deg", self.sensor_angle_deg, -180.0, 180.0, "between -180 and 180 degrees"),
         ];
         for (field, draw, lo, hi, expected) in draws {
             draw.check(&at(field), lo, hi, expected)?;

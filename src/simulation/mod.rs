@@ -8,7 +8,8 @@
 //!   housing with `+sum Q_j (cos, sin)` and the shaft with the opposite.
 //! - The static load presses the housing toward -x, so the shaft bears on the balls around `phi = 0`: the load zone
 //!   is centred at azimuth 0, where thesis eq. 3-4 and Fig. 2 put the most loaded ball (eq. 67 writes `+F_static`
-//!   on an axis whose direction it leaves open). The output is the housing acceleration along x, the load axis.
+//!   on an axis whose direction it leaves open). The output is the housing acceleration a sensor mounted at
+//!   `sensor_angle_deg` from the load axis reads, `a_x cos a + a_y sin a` (0, the default, is along the load).
 //!   By default the housing's support `K_h` shares that load with the bearing (eq. 67); [`StaticLoadPath`] on the
 //!   rig sends it all through the bearing instead, as in a machine whose rotor loads its bearings.
 //! - Time 0 is the start of the settling time: then the unbalance points along +x, the cage (ball 0) is at
@@ -151,6 +152,9 @@ pub struct SimulationParams {
     /// RK4 steps per output sample; `None` chooses from [`Simulation::MAX_STEP_S`] and the rig's modes.
     #[serde(default)]
     pub substeps_per_sample: Option<u32>,
+    /// Direction the sensor reads, degrees from the load axis (+x) toward +y: it reads `a_x cos a + a_y sin a`.
+    #[serde(default)]
+    pub sensor_angle_deg: f64,
 }
 
 fn default_settling_s() -> f64 {
@@ -182,6 +186,7 @@ impl SimulationParams {
             settling_s: Self::DEFAULT_SETTLING_S,
             cage_phase_rad: 0.0,
             substeps_per_sample: None,
+            sensor_angle_deg: 0.0,
         }
     }
 
@@ -255,6 +260,11 @@ impl SimulationParams {
         self.cage_phase_rad = phase_rad;
         self
     }
+    pub fn sensor_angle_deg(mut self, angle_deg: f64) -> Self {
+        self.sensor_angle_deg = angle_deg;
+        self
+    }
+
     pub fn substeps_per_sample(mut self, substeps: Option<u32>) -> Self {
         self.substeps_per_sample = substeps;
         self
@@ -335,6 +345,7 @@ impl SimulationParams {
             settling_s: counts.settling_samples / sample_rate.hz(),
             settling_samples: counts.settling_samples_n,
             cage_phase_rad: self.cage_phase_rad,
+            sensor_angle_deg: self.sensor_angle_deg,
             integrator: "rk4, fixed step".to_string(),
             step_s: counts.sample_period_s,
             substeps_per_sample: 1,
@@ -351,6 +362,7 @@ impl SimulationParams {
         finite_in("duration_s", self.duration_s, f64::MIN_POSITIVE, 3600.0, "above 0 and at most 3600 s")?;
         finite_in("settling_s", self.settling_s, 0.0, 3600.0, "between 0 and 3600 s")?;
         finite_in("cage_phase_rad", self.cage_phase_rad, -1e3, 1e3, "a finite angle within +-1000 rad")?;
+        finite_in("sensor_angle_deg", self.sensor_angle_deg, -360.0, 360.0, "an angle within +-360 degrees")?;
         if let Some(slip) = self.cage_slip {
             finite_in("cage_slip.min_fraction", slip.min_fraction, 0.0, 0.2, "between 0 and 0.2")?;
             finite_in(
@@ -519,6 +531,8 @@ pub struct EffectiveParams {
     pub settling_s: f64,
     pub settling_samples: usize,
     pub cage_phase_rad: f64,
+    /// The sensor's direction, degrees from the load axis.
+    pub sensor_angle_deg: f64,
     pub integrator: String,
     pub step_s: f64,
     pub substeps_per_sample: u32,
@@ -534,7 +548,7 @@ pub struct Simulation {
 /// A simulated housing acceleration record.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SimulatedRecord {
-    /// Housing acceleration along the load axis, m/s^2, settling removed.
+    /// Housing acceleration along the sensor's direction (`sensor_angle_deg`), m/s^2, settling removed.
     pub acceleration_m_s2: Vec<f64>,
     pub sample_rate: SampleRate,
     pub effective: EffectiveParams,

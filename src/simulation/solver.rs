@@ -104,6 +104,8 @@ pub(crate) struct Model {
     sample_period: f64,
     substeps: u32,
     cage_phase: f64,
+    /// (cos, sin) of the sensor's direction from the load axis.
+    sensor_cs: (f64, f64),
 }
 
 /// `x` reduced to `[0, 2 pi)`. A truncating cast instead of `floor`: on the x86-64 baseline `floor` is a libm
@@ -197,6 +199,10 @@ impl Model {
             sample_period: 1.0 / eff.sample_rate_hz,
             substeps: eff.substeps_per_sample,
             cage_phase: eff.cage_phase_rad,
+            sensor_cs: {
+                let (s, c) = eff.sensor_angle_deg.to_radians().sin_cos();
+                (c, s)
+            },
         };
         if model.static_load_path == StaticLoadPath::ThroughBearing {
             model.housing_rest = model.static_equilibrium()[0];
@@ -336,7 +342,7 @@ impl Model {
         (relief, rate)
     }
 
-    /// Time derivative of the state; its element 4 is the housing acceleration along x, the sensor's reading.
+    /// Time derivative of the state; its elements 4 and 5 are the housing acceleration along x and y.
     #[inline]
     fn derivative(&self, y: &State, st: &Stage) -> State {
         let [xh, yh, xs, ys, vxh, vyh, vxs, vys] = *y;
@@ -395,7 +401,7 @@ impl Model {
         ]
     }
 
-    /// Integrates `skip + keep` output samples from `initial`, pushing the housing x acceleration of the last `keep`
+    /// Integrates `skip + keep` output samples from `initial`, pushing the sensor's reading of the last `keep`
     /// onto `out`; returns the state at the end of the run.
     pub(crate) fn integrate<R: Rng + ?Sized>(
         &self,
@@ -467,7 +473,7 @@ impl Model {
     }
 
     /// One classic RK4 step of length `h` (`half` = h / 2) from the stages at its start, middle and end; returns the
-    /// housing x acceleration at the start.
+    /// sensor's reading (the housing acceleration along its direction) at the start.
     #[inline]
     fn rk4_step(&self, y: &mut State, [start, mid, end]: [&Stage; 3], h: f64, half: f64) -> f64 {
         let k1 = self.derivative(y, start);
@@ -487,6 +493,7 @@ impl Model {
         for i in 0..8 {
             y[i] += h / 6.0 * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i]);
         }
-        k1[4]
+        // At angle 0 (cos 1, sin 0 exactly) this is k1[4] bit for bit.
+        k1[4] * self.sensor_cs.0 + k1[5] * self.sensor_cs.1
     }
 }

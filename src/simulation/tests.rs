@@ -143,3 +143,35 @@ fn without_load_the_shaft_is_centred_and_the_housing_spring_relaxed() {
         assert_eq!(model.static_equilibrium(), [0.0; 8], "{path:?}");
     }
 }
+
+/// The sensor's direction changes only what is read, not the motion: at any angle the reading is `cos a` times the
+/// reading along the load plus `sin a` times the reading across it, sample by sample (outer race spall at 90 degrees
+/// with an unbalance, so both directions move); and an angle beyond a turn is refused by name.
+#[test]
+fn a_sensor_at_an_angle_reads_the_projection_of_the_same_motion() {
+    let base = SimulationParams::paderborn(PaderbornCondition::N15M07F10)
+        .duration_s(0.05)
+        .unbalance(Some(Unbalance::MassEccentricityKgM(1e-4)))
+        .spall(Spall {
+            location: SpallLocation::OuterRace { position_rad: 90f64.to_radians() },
+            ..Spall::outer_race(2f64.to_radians(), DepthSpec::Ratio(0.9))
+        });
+    let read = |angle_deg: f64| {
+        let sim = base.clone().sensor_angle_deg(angle_deg).check().unwrap();
+        sim.run(&mut ChaCha8Rng::seed_from_u64(3)).unwrap().acceleration_m_s2
+    };
+    let (along, across) = (read(0.0), read(90.0));
+    assert_eq!(along, base.check().unwrap().run(&mut ChaCha8Rng::seed_from_u64(3)).unwrap().acceleration_m_s2);
+    let scale = along.iter().chain(&across).fold(0.0_f64, |m, v| m.max(v.abs()));
+    assert!(across.iter().any(|v| v.abs() > 1e-3 * scale), "the housing moves across the load too");
+    for angle_deg in [-135.0, -30.0, 45.0, 170.0] {
+        let (s, c) = f64::to_radians(angle_deg).sin_cos();
+        for (i, ((x, y), got)) in along.iter().zip(&across).zip(read(angle_deg)).enumerate() {
+            let expected = c * x + s * y;
+            assert!((got - expected).abs() <= 1e-9 * scale, "{angle_deg} deg, sample {i}: {got} vs {expected}");
+        }
+    }
+    let err = base.clone().sensor_angle_deg(400.0).check().unwrap_err();
+    assert!(err.to_string().contains("sensor_angle_deg"), "{err}");
+    assert!(base.sensor_angle_deg(f64::NAN).check().is_err());
+}
