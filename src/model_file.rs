@@ -798,7 +798,7 @@ mod tests {
     fn another_member() -> Pipeline {
         let (spectra, labels) = crate::classifier::pipeline_test_support::set(4, 91);
         let (_, pipeline) = small_model();
-        let encoder = pipeline.encoder().clone();
+        let encoder = *pipeline.encoder();
         let svm = pipeline.svm().params().check().unwrap();
         Pipeline::fit(encoder, &svm, &spectra, &labels).unwrap()
     }

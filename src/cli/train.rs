@@ -163,7 +163,7 @@ pub fn train(args: &TrainArgs, out: &mut dyn Write) -> anyhow::Result<()> {
 
 /// The `--data` manifests as `members` equal consecutive groups, one per member.
 fn draws(data: &[PathBuf], members: usize) -> anyhow::Result<Vec<Vec<PathBuf>>> {
-    if members == 0 || data.len() % members != 0 {
+    if members == 0 || !data.len().is_multiple_of(members) {
         anyhow::bail!(
             "--members {members}: give the same number of --data manifests for every member ({} given, not a \
              multiple of {members})",
