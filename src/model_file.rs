@@ -857,7 +857,7 @@ mod tests {
             assert_eq!(single.member_probabilities(s, None).unwrap().mean, direct);
         }
 
-        let members_bytes = postcard::to_allocvec(&others).unwrap();
+        let members_bytes = postcard::to_allocvec(&others.to_vec()).unwrap();
         let json = serde_json::to_vec(&metadata).unwrap();
         let payload = postcard::to_allocvec(&pipeline).unwrap();
         let lone = serde_json::to_vec(&small_model().0).unwrap();
@@ -868,7 +868,7 @@ mod tests {
             Err(ModelFileError::Inconsistent { field: "ensemble.members", .. })
         ));
         // The line member where the metadata lists a band member: refused.
-        let swapped = postcard::to_allocvec(&[line_pipeline.clone(), other.clone()]).unwrap();
+        let swapped = postcard::to_allocvec(&vec![line_pipeline.clone(), other.clone()]).unwrap();
         let mixed = seal(FORMAT_VERSION, &json, &payload, Some(&swapped));
         assert!(matches!(
             from_bytes(&mixed),
