@@ -950,7 +950,7 @@ components:
           type: string
     WindowDiagnosis:
       type: object
-      required: [index, start_s, label, scores, baseline, verdict]
+      required: [index, start_s, label, scores, baseline, verdict, agreement]
       properties:
         index: { type: integer, minimum: 0 }
         start_s: { type: number }
@@ -992,6 +992,15 @@ components:
             properties:
               feature: { type: string }
               z: { type: number }
+        agreement: { $ref: '#/components/schemas/Agreement' }
+    Agreement:
+      type: number
+      minimum: 0
+      maximum: 1
+      description: >-
+        Share of the model's ensemble members whose own answer (their most probable class) is the label; the scores
+        are the members' mean probabilities. 1 for a one-member model; for a record, each member's answer is that of
+        its mean probabilities over the record's windows.
     Evidence:
       type: object
       required: [orders, amplitude, centre_orders, features, line_features]
@@ -1068,13 +1077,14 @@ components:
         note: { type: string }
     Diagnosis:
       type: object
-      required: [label, scores, baseline, verdict, model, sample_rate_hz, shaft_speed_rpm, duration_s, window_s, characteristic_frequencies, windows, warnings, lines]
+      required: [label, scores, baseline, verdict, agreement, model, sample_rate_hz, shaft_speed_rpm, duration_s, window_s, characteristic_frequencies, windows, warnings, lines]
       properties:
         label:
           type: string
         scores: { $ref: '#/components/schemas/Scores' }
         baseline: { $ref: '#/components/schemas/BaselineScore' }
         verdict: { $ref: '#/components/schemas/Verdict' }
+        agreement: { $ref: '#/components/schemas/Agreement' }
         model:
           type: object
           required: [id, spall_version, created_at]

@@ -59,7 +59,7 @@ fn model_with_baseline() -> (ModelFile, Vec<u8>) {
 }
 
 fn options(window_s: Option<f64>) -> DiagnoseOptions {
-    DiagnoseOptions { window_s, include_evidence: false }
+    DiagnoseOptions { window_s, ..DiagnoseOptions::default() }
 }
 
 #[test]

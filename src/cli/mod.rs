@@ -520,7 +520,7 @@ fn write_diagnosis_table(classes: &[FaultLabel], results: &[FileDiagnosis], out:
         }
         // The shape deviation from the healthy baseline over its threshold, then the level deviation (z).
         write!(out, " {:>11} {:>6}", "deviation", "level")?;
-        writeln!(out, "  windows  fault lines (x background, 1st harmonic)  severity  warnings")?;
+        writeln!(out, " agreement  windows  fault lines (x background, 1st harmonic)  severity  warnings")?;
         for r in results {
             match (&r.diagnosis, &r.error) {
                 (Some(d), _) => {
@@ -537,6 +537,7 @@ fn write_diagnosis_table(classes: &[FaultLabel], results: &[FileDiagnosis], out:
                         )?,
                         None => write!(out, " {:>11} {:>6}", "-", "-")?,
                     }
+                    write!(out, " {:>9.2}", d.agreement)?;
                     let warnings: Vec<&str> = d.warnings.iter().map(|w| w.code.as_str()).collect();
                     let lines: Vec<String> = d
                         .lines

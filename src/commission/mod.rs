@@ -218,7 +218,7 @@ fn run_here(
     clock.finish(Phase::Train);
     check_cancel(cancel)?;
 
-    let mut model = ModelFile { metadata: trained.metadata, pipeline: trained.pipeline };
+    let mut model = trained.to_model_file();
     let chosen = chosen_parameters(machine, params, &spec, &rate, records, held_out_records, &model)?;
     let mut report = validate_model(machine, &model, &read, &held_out_dir, chosen, progress)?;
     clock.finish(Phase::Validate);
@@ -226,7 +226,7 @@ fn run_here(
     report.total_s = clock.started.elapsed().as_secs_f64();
 
     model.metadata.commission = Some(CommissionRecord { machine: machine.params().clone(), report: to_json(&report)? });
-    let model_bytes = crate::model_file::to_bytes(&model.metadata, &model.pipeline)?;
+    let model_bytes = crate::model_file::ensemble_to_bytes(&model.metadata, &model.pipeline, &model.other_members)?;
     Ok(Commissioned { model_bytes, report })
 }
 

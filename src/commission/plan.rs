@@ -145,6 +145,7 @@ pub fn dataset_spec(
         cage_slip: true,
         rig_stiffness_scale: scale,
         rig_damping_scale: Draw::Uniform([0.8, 1.25]),
+        sensor_angle_deg: Draw::Fixed(machine.sensor_angle_deg()),
         snr_db: Draw::Uniform([10.0, 30.0]),
         healthy_rms_ratio: Draw::Uniform([0.1, 1.0]),
         healthy_samples: 48,

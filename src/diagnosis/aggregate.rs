@@ -5,6 +5,7 @@ use std::collections::BTreeMap;
 
 use serde::Serialize;
 
+use super::agreement::{agreement, MemberMeans};
 use super::evidence::{add_to_mean, Evidence, EvidenceScope, LineEvidence, LineEvidenceMean, SpectrumEvidenceMean};
 use super::window::WindowAnalysis;
 use crate::baseline::{BaselineScore, Verdict};
@@ -23,6 +24,8 @@ pub struct WindowDiagnosis {
     pub baseline: Option<BaselineScore>,
     /// The label, or `abnormal` (step `verdict`, [`Verdict::of`]).
     pub verdict: Verdict,
+    /// Share of the model's members whose own answer is `label` (`agreement`).
+    pub agreement: f64,
 }
 
 /// The windows' answers and means so far.
@@ -32,6 +35,7 @@ pub(super) struct RecordAggregate {
     count: usize,
     windows: Vec<WindowDiagnosis>,
     mean_probabilities: Vec<f64>,
+    member_means: MemberMeans,
     lines: LineEvidenceMean,
     /// Only when the caller asked for the evidence spectrum.
     spectrum: Option<SpectrumEvidenceMean>,
@@ -41,6 +45,7 @@ pub(super) struct RecordAggregate {
 #[derive(Debug, Clone, PartialEq)]
 pub(super) struct RecordAnswer {
     pub(super) diagnosis: Diagnosis,
+    pub(super) agreement: f64,
     pub(super) windows: Vec<WindowDiagnosis>,
     pub(super) lines: Vec<LineEvidence>,
     pub(super) evidence: Option<Evidence>,
@@ -53,6 +58,7 @@ impl RecordAggregate {
         let orders = model.metadata.bearing.characteristic_orders();
         Self {
             mean_probabilities: vec![0.0; classes.len()],
+            member_means: MemberMeans::new(model.member_count(), classes.len(), count),
             classes,
             count,
             windows: Vec::with_capacity(count),
@@ -65,6 +71,7 @@ impl RecordAggregate {
     pub(super) fn add(&mut self, window: WindowAnalysis) {
         self.lines.add(&window.spectrum);
         add_to_mean(&mut self.mean_probabilities, &window.probabilities, self.count);
+        self.member_means.add(&window.member_probabilities);
         let answer = Diagnosis::from_probabilities(&self.classes, &window.probabilities);
         self.windows.push(WindowDiagnosis {
             index: window.index,
@@ -73,6 +80,7 @@ impl RecordAggregate {
             scores: answer.scores,
             baseline: None,
             verdict: Verdict::Class(answer.label),
+            agreement: agreement(&window.probabilities, &window.member_probabilities),
         });
         if let Some(spectrum) = &mut self.spectrum {
             spectrum.add(window.index, &window.spectrum, &window.encoded);
@@ -84,6 +92,7 @@ impl RecordAggregate {
         let record_lines = if self.spectrum.is_some() { self.lines.feature_evidence() } else { Vec::new() };
         RecordAnswer {
             diagnosis: Diagnosis::from_probabilities(&self.classes, &self.mean_probabilities),
+            agreement: self.member_means.agreement(&self.mean_probabilities),
             windows: self.windows,
             lines: self.lines.finish(shaft),
             evidence: self.spectrum.map(|s| s.finish(needed_order, record_lines)),

@@ -3,7 +3,7 @@
 //!
 //! The record is cut into non-overlapping windows of the model's training window (or `window_s`); each window's
 //! envelope spectrum, demodulated in the band the model was trained with (its metadata's `demodulation`), goes
-//! through the model; the record's scores are the mean of the windows' probabilities and its
+//! through the model (every member of an ensemble; the window's scores are the members' mean); the record's scores are the mean of the windows' probabilities and its
 //! label the most probable class. A record shorter than one window is diagnosed whole, with a warning, as long as
 //! its spectrum still reaches the orders the model reads; otherwise it is an error.
 //!
@@ -11,9 +11,10 @@
 //! types before it):
 //! 1. `prepare`: the acquisition checked (clipping, silence) and the record brought to the model's rate;
 //! 2. `plan`: the window length, the checks that the model's features fit the record, the windows;
-//! 3. `window`: one window's spectrum, features and probabilities;
+//! 3. `window`: one window's spectrum, features and probabilities (every member's and their mean);
 //! 4. `aggregate`: the windows gathered into the record's answer, with the `evidence` (characteristic lines and,
-//!    on request, the mean spectrum or one window's, with every line feature for a picture's markers);
+//!    on request, the mean spectrum or one window's, with every line feature for a picture's markers) and the members'
+//!    `agreement` (the share of members whose own answer is the model's: 1 for a one-member model);
 //! 5. `severity`: beside the windows, the record's vibration severity from the record as acquired, when its unit is
 //!    stated ([`DiagnoseOptions::severity`]); otherwise a warning saying why there is none.
 //! 6. `verdict`: every window and the record scored against the model's healthy baseline
@@ -27,6 +28,7 @@
 
 mod aggregate;
 mod bearing_check;
+mod agreement;
 mod error;
 mod evidence;
 mod plan;
@@ -72,6 +74,8 @@ pub struct RecordDiagnosis {
     pub baseline: Option<BaselineScore>,
     /// The label, or `abnormal` ([`Verdict::of`]).
     pub verdict: Verdict,
+    /// Share of the model's members whose own answer for the record is `label` (module `agreement`).
+    pub agreement: f64,
     pub sample_rate_hz: f64,
     pub shaft_speed_rpm: f64,
     pub duration_s: f64,
@@ -153,6 +157,7 @@ pub fn diagnose(
         scores: answer.diagnosis.scores,
         baseline: judged.baseline,
         verdict: judged.verdict,
+        agreement: answer.agreement,
         sample_rate_hz: record.sample_rate.hz(),
         shaft_speed_rpm: shaft.rpm(),
         duration_s: record.duration_s(),
