@@ -19,6 +19,7 @@
 //! [`TrainOptions::for_simulated_faults`]: crate::training::run::TrainOptions::for_simulated_faults
 //! [`train_from_manifests`]: crate::training::run::train_from_manifests
 
+mod baseline;
 mod healthy;
 mod params;
 pub mod plan;
@@ -66,6 +67,10 @@ pub enum CommissionError {
     Diagnosis(#[from] DiagnosisError),
     #[error("writing the model: {0}")]
     ModelFile(#[from] ModelFileError),
+    #[error("the healthy baseline: {0}")]
+    Baseline(#[from] crate::baseline::BaselineError),
+    #[error("bringing a healthy recording to the analysis rate: {0}")]
+    Resample(#[from] crate::dsp::ResampleError),
     #[error("work folder: {0}")]
     Io(#[from] std::io::Error),
     #[error("{message}")]
@@ -219,6 +224,7 @@ fn run_here(
     check_cancel(cancel)?;
 
     let mut model = trained.to_model_file();
+    model.metadata = model.metadata.with_baseline(baseline::fit(&read, rate.sample_rate_hz)?);
     let chosen = chosen_parameters(machine, params, &spec, &rate, records, held_out_records, &model)?;
     let mut report = validate_model(machine, &model, &read, &held_out_dir, chosen, progress)?;
     clock.finish(Phase::Validate);
