@@ -481,12 +481,15 @@ paths:
       operationId: startCommission
       summary: Start a job that commissions the machine from its recordings.
       description: |
-        The job simulates a training set derived from the machine (its bearing, operating speeds, classes and static
-        load, every uploaded recording as the healthy class, at the machine's rate up to 12 kHz), trains a candidate
-        with the recipe for simulated faults, installs it as `commission-<job id>` (its metadata's `rig` names the
-        machine; it is not the default of anything until promoted) and answers the validation report: the training's
-        leave-one-group-out scores, the recordings used, the chosen parameters and the wall time per phase, with
-        `candidate_model_id`. An empty body takes every default. A machine without recordings is 409.
+        The job runs what `spall commission` runs: a simulated set planned from the machine (its bearing, operating
+        speeds, classes, load and sensor angle; outer race spalls inside and outside the load zone), each uploaded
+        recording split in time into a training part (the healthy class and the healthy baseline) and a validation
+        part, the recipe for simulated faults, and validation. It installs the candidate as `commission-<job id>`
+        (its metadata records the machine and the report; it is not the default of anything until promoted) and
+        answers `candidate_model_id`, the recordings used and `report`: inner cross-validation, false alarms on the
+        held-out healthy parts, recall per class and spall size on a held-out simulated set, the simulated lines over
+        the real background, warnings, the chosen parameters and the wall time per phase. An empty body takes every
+        default. A machine without recordings is 409.
       security:
         - adminToken: []
       parameters:

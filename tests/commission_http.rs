@@ -98,8 +98,9 @@ async fn a_machine_is_commissioned_promoted_and_diagnoses_real_faults() {
     let job = wait_for_job(&c, &server.url(&location)).await;
     assert_eq!(job["state"], "succeeded", "{job}");
     let candidate = job["result"]["candidate_model_id"].as_str().unwrap().to_string();
-    assert!(job["result"]["cross_validation"].is_object(), "{job}");
-    assert!(job["result"]["wall_time_s"]["total"].as_f64().unwrap() > 0.0, "{job}");
+    assert!(job["result"]["report"]["cross_validation"].is_object(), "{job}");
+    assert!(job["result"]["report"]["total_s"].as_f64().unwrap() > 0.0, "{job}");
+    assert!(job["result"]["report"]["line_to_background"].is_array(), "{job}");
 
     // The candidate names its machine, is not the default, and downloads as a model file both ways.
     let (_, model) = json_of(c.get(server.url(&format!("/v1/models/{candidate}"))).send().await.unwrap()).await;

@@ -41,10 +41,10 @@ fn fixture(name: &str) -> Vec<f64> {
     }
 }
 
-/// The shipped model (no baseline) with a baseline fitted on the healthy cut's first 2 s, written in the current
-/// format and read back.
+/// A model trained without a baseline (the single-member format-3 fixture) with a baseline fitted on the healthy
+/// cut's first 2 s, written in the current format and read back.
 fn model_with_baseline() -> (ModelFile, Vec<u8>) {
-    let shipped = model_file::load(Path::new("models/default.spall")).unwrap();
+    let shipped = model_file::load(Path::new(FORMAT3_MODEL)).unwrap();
     let healthy = fixture("normal_0_97.mat");
     let recording = HealthyRecording {
         name: "normal_0_97 0-2 s",
@@ -58,6 +58,9 @@ fn model_with_baseline() -> (ModelFile, Vec<u8>) {
     (model_file::from_bytes(&bytes).unwrap(), bytes)
 }
 
+/// A model file of format 3: one member, no baseline.
+const FORMAT3_MODEL: &str = "tests/fixtures/models/default-format3-125c952.spall";
+
 fn options(window_s: Option<f64>) -> DiagnoseOptions {
     DiagnoseOptions { window_s, ..DiagnoseOptions::default() }
 }
@@ -66,7 +69,7 @@ fn options(window_s: Option<f64>) -> DiagnoseOptions {
 fn old_models_give_no_baseline_the_label_as_verdict_and_a_warning() {
     let samples = fixture("12k_Drive_End_OR007@6_0_130.mat");
     let shaft = ShaftSpeed::from_rpm(1796.0).unwrap();
-    for path in ["tests/fixtures/models/default-format2-0b6d0ed.spall", "models/default.spall"] {
+    for path in ["tests/fixtures/models/default-format2-0b6d0ed.spall", FORMAT3_MODEL] {
         let model = model_file::load(Path::new(path)).unwrap();
         assert!(model.metadata.baseline.is_none(), "{path}");
         let answer = diagnose(&model, &samples, rate(), shaft, options(None)).unwrap();
@@ -210,8 +213,11 @@ async fn both_http_routes_answer_with_baseline_and_verdict() {
 #[test]
 fn openapi_documents_baseline_and_verdict() {
     let text = std::fs::read_to_string("openapi.yaml").unwrap();
-    for needle in ["    BaselineScore:", "    Verdict:", "required: [index, start_s, label, scores, baseline, verdict]"]
-    {
+    for needle in [
+        "    BaselineScore:",
+        "    Verdict:",
+        "required: [index, start_s, label, scores, baseline, verdict, agreement]",
+    ] {
         assert!(text.contains(needle), "openapi.yaml lacks {needle}");
     }
     let diagnosis = text.split("    Diagnosis:").nth(1).unwrap();

@@ -16,7 +16,6 @@ use crate::formats::manifest::Manifest;
 use crate::formats::ReadLimits;
 use crate::model_file::ModelFile;
 
-
 /// The characteristic line of a fault class.
 pub fn class_line(class: FaultLabel) -> Option<CharacteristicLine> {
     match class {

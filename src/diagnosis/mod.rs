@@ -27,8 +27,8 @@
 //! the aggregate and one more field of [`RecordDiagnosis`].
 
 mod aggregate;
-mod bearing_check;
 mod agreement;
+mod bearing_check;
 mod error;
 mod evidence;
 mod plan;

@@ -484,13 +484,7 @@ pub async fn diagnose_files(
         // A form speed too slow for the window is wrong for every file (one stating its own speed would disagree).
         check_window(shaft, unit, batch.fields.window_s.unwrap_or(served.model.model.metadata.training.window_s))?;
     }
-    let job = BatchJob {
-        served,
-        caller,
-        fields: batch.fields.clone(),
-        max_samples: state.config.max_samples,
-        answer,
-    };
+    let job = BatchJob { served, caller, fields: batch.fields.clone(), max_samples: state.config.max_samples, answer };
     let files: Vec<(String, PathBuf)> = batch.uploads.iter().map(|u| (u.name.clone(), u.file.to_path_buf())).collect();
     let (entries, internal) = state.run_cpu(move || job.run(&files)).await?;
     drop(permit);

@@ -2,14 +2,15 @@
 //! its validation report, installed as `commission-<job id>` and recorded as the machine's candidate (not its
 //! default until promoted).
 //!
-//! The simulated set is derived from the machine: the built-in `cwru-de` design (two groups that differ in
-//! everything that does not define the fault) with the machine's bearing, operating speeds, fault classes and static
-//! load, every uploaded recording as a healthy source, at the machine's rate up to 12 kHz. It is trained with the
-//! recipe for simulated faults ([`crate::training::run::TrainOptions::for_simulated_faults`]). The report holds the
-//! training's leave-one-group-out scores, the recordings used, the chosen parameters and the wall time per phase.
+//! The job runs [`crate::commission::run`], what `spall commission` runs: the simulated set planned from the
+//! machine, each uploaded recording split in time into a training and a validation part, the recipe for simulated
+//! faults trained, the machine's healthy baseline fitted, and the candidate validated; its answer is the validation
+//! report with the recordings used. At submission the request is checked against the machine store, and the
+//! simulated set a simpler plan derives from the machine (the `cwru-de` design with the machine's bearing, speeds,
+//! classes and load) must pass the dataset spec's checks, so a machine that cannot be simulated is a 422, not a
+//! failed job.
 
 use std::sync::Arc;
-use std::time::Instant;
 
 use serde::{Deserialize, Serialize};
 
@@ -187,17 +188,14 @@ fn commission_spec(
     spec.check().map_err(CommissionRequestError::Spec)
 }
 
-/// What the job answers: the report and the candidate's id.
+/// What the job answers: the candidate's id, the recordings used and the validation report
+/// ([`crate::commission::CommissionReport`], the same as `spall commission --report` and the model's metadata).
 #[derive(Debug, Serialize)]
-struct CommissionReport {
+struct JobAnswer {
     machine: String,
     candidate_model_id: String,
-    /// The training's leave-one-group-out scores over the simulated groups.
-    cross_validation: serde_json::Value,
     recordings: Vec<RecordingUsed>,
-    parameters: Parameters,
-    wall_time_s: WallTimes,
-    dataset: String,
+    report: crate::commission::CommissionReport,
 }
 
 #[derive(Debug, Serialize)]
@@ -209,101 +207,64 @@ struct RecordingUsed {
     duration_s: f64,
 }
 
-#[derive(Debug, Serialize)]
-struct Parameters {
-    analysis_sample_rate_hz: f64,
-    window_s: f64,
-    speeds_rpm: Vec<f64>,
-    classes: Vec<FaultLabel>,
-    calls: u32,
-    seed: u64,
-    records: u64,
-}
-
-#[derive(Debug, Serialize)]
-struct WallTimes {
-    simulating: f64,
-    training: f64,
-    total: f64,
-}
-
-/// The work of a commission job.
+/// The work of a commission job: [`crate::commission::run`] on the machine's uploaded recordings, the candidate
+/// installed (not as a default) and recorded as the machine's.
 pub fn work(models: Arc<ModelStore>, machines: Arc<MachineStore>) -> JobFn {
     Arc::new(move |request: &serde_json::Value, ctx: &JobContext| {
-        let started = Instant::now();
         let checked = CommissionRequest::from_json(request.clone())?.check(&machines)?;
-        let out_dir = ctx.work_dir.join("dataset");
-        let relative = ctx.work_dir_relative.join("dataset");
-        let options = crate::dataset::GenerateOptions {
-            base_dir: machines.root().to_path_buf(),
-            out_dir: out_dir.clone(),
-            shard: crate::dataset::Shard::WHOLE,
-            threads: checked.request.threads.unwrap_or(0),
-        };
-        let cancel = ctx.cancel_flag();
-        let progress = |done, total| ctx.progress("simulating", done, total);
-        crate::dataset::generate(&checked.spec, &options, &progress, &cancel)?;
-        let simulated = started.elapsed().as_secs_f64();
-        let calls = checked.request.calls.unwrap_or(DEFAULT_CALLS);
-        ctx.progress("training", 0, u64::from(calls));
-        let train = crate::training::run::TrainOptions {
-            calls: calls as usize,
+        let healthy = healthy_recordings(&machines, &checked);
+        let params = crate::commission::CommissionParams {
             seed: checked.spec.seed,
+            calls: checked.request.calls.unwrap_or(DEFAULT_CALLS) as usize,
+            threads: checked.request.threads.unwrap_or(0),
             window_s: WINDOW_S,
-            bearing: Some(checked.machine.bearing()),
-            rig: format!("machine {} (commission job {})", checked.machine.id(), ctx.id),
-            ..crate::training::run::TrainOptions::for_simulated_faults()
-        };
-        let trained = crate::training::run::train_from_manifests(
-            &[out_dir.join("manifest.csv")],
-            &train.check()?,
-            &|done, total| ctx.progress("training", done as u64, total as u64),
-            &cancel,
-        )?;
+            work_dir: Some(ctx.work_dir.join("commission")),
+            ..crate::commission::CommissionParams::default()
+        }
+        .check()?;
+        let cancel = ctx.cancel_flag();
+        let progress = |p: crate::commission::Progress| ctx.progress(p.phase.as_str(), p.done, p.total);
+        let commissioned = crate::commission::run(&checked.machine, &healthy, &params, &progress, &cancel)?;
         let id = format!("commission-{}", ctx.id);
-        let (model, _) = models.install(&id, &trained.to_bytes()?, false)?;
+        models.install(&id, &commissioned.model_bytes, false)?;
         machines.add_candidate(checked.machine.id(), &id)?;
-        let total = started.elapsed().as_secs_f64();
-        let report = report(&checked, id, &model, calls, relative.display().to_string(), [simulated, total]);
-        Ok(serde_json::to_value(report)?)
+        let answer = JobAnswer {
+            machine: checked.machine.id().to_string(),
+            candidate_model_id: id,
+            recordings: checked.recordings.iter().map(recording_used).collect(),
+            report: commissioned.report,
+        };
+        Ok(serde_json::to_value(answer)?)
     })
 }
 
-fn report(
+/// The machine's uploaded recordings as the commissioning's healthy sources.
+fn healthy_recordings(
+    machines: &MachineStore,
     checked: &CheckedCommission,
-    candidate_model_id: String,
-    model: &crate::model_store::ModelSummary,
-    calls: u32,
-    dataset: String,
-    [simulated, total]: [f64; 2],
-) -> CommissionReport {
-    let recordings = checked
+) -> Vec<crate::commission::HealthyRecording> {
+    let id = checked.machine.id();
+    checked
         .recordings
         .iter()
-        .map(|r| RecordingUsed {
-            name: r.name.to_string(),
-            sha256: r.sha256.clone(),
+        .map(|r| crate::commission::HealthyRecording {
+            path: machines.root().join(machines.recording_relative_path(id, r)),
+            channel: Some(r.channel.clone()).filter(|c| !c.is_empty()),
             rpm: r.rpm,
-            sample_rate_hz: r.sample_rate_hz,
-            duration_s: r.duration_s,
+            sample_rate_hz: Some(r.sample_rate_hz),
+            start_s: Some(r.start_s),
+            end_s: Some(r.end_s),
         })
-        .collect();
-    CommissionReport {
-        machine: checked.machine.id().to_string(),
-        candidate_model_id,
-        cross_validation: serde_json::to_value(&model.metadata.cross_validation).unwrap_or_default(),
-        recordings,
-        parameters: Parameters {
-            analysis_sample_rate_hz: checked.spec.sample_rate_hz,
-            window_s: WINDOW_S,
-            speeds_rpm: checked.spec.groups.first().map(|g| g.speeds_rpm.clone()).unwrap_or_default(),
-            classes: checked.machine.classes().to_vec(),
-            calls,
-            seed: checked.spec.seed,
-            records: checked.spec.record_count(),
-        },
-        wall_time_s: WallTimes { simulating: simulated, training: total - simulated, total },
-        dataset,
+        .collect()
+}
+
+fn recording_used(r: &RecordingInfo) -> RecordingUsed {
+    RecordingUsed {
+        name: r.name.to_string(),
+        sha256: r.sha256.clone(),
+        rpm: r.rpm,
+        sample_rate_hz: r.sample_rate_hz,
+        duration_s: r.duration_s,
     }
 }
 
