@@ -18,11 +18,14 @@ use serde::Serialize;
 
 use crate::bearing::{BearingGeometry, BearingTable, CharacteristicOrders};
 use crate::dataset::{DatasetSpec, GenerateOptions, HealthySource, Shard};
-use crate::diagnosis::{diagnose, DiagnoseOptions, EvidenceScope, RecordDiagnosis};
+use crate::diagnosis::{diagnose_with_speed, DiagnoseOptions, EvidenceScope, RecordDiagnosis, SpeedInput, SpeedSource};
 use crate::domain::{FaultLabel, ShaftSpeed};
-use crate::dsp::{envelope_spectrum, BandSelection};
+use crate::dsp::{envelope_spectrum, BandSelection, SpeedPrior};
 use crate::features::{BandParams, CharacteristicLine};
+use crate::formats::operating_point::{resolve_rate_and_speed, StatedBy};
+use crate::formats::{read_recording, ReadOptions};
 use crate::http::ServiceConfig;
+use crate::model_file::ModelFile;
 use crate::severity::SeverityInputs;
 
 pub use signal::{InputArgs, LoadedSignal};
@@ -143,6 +146,10 @@ pub struct DiagnoseArgs {
     /// flexible): with --units, the evaluation zone A-D and its limits.
     #[arg(long = "iso-group")]
     pub iso_group: Option<crate::severity::IsoGroup>,
+    /// Without --rpm, for a file that states no speed: the range the speed is estimated in, `LO:HI` in rpm
+    /// (default: the model's training range widened by 10 %).
+    #[arg(long = "range-rpm")]
+    pub range_rpm: Option<String>,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -426,18 +433,14 @@ fn diagnose_files(args: &DiagnoseArgs, out: &mut dyn Write) -> anyhow::Result<()
         evidence: plots.as_ref().map(|_| args.plot_window.map_or(EvidenceScope::Mean, EvidenceScope::Window)),
         severity: SeverityInputs::new(args.units, args.iso_group),
     };
+    let range = args.range_rpm.as_deref().map(speed::parse_range_rpm).transpose()?;
     let results: Vec<FileDiagnosis> = args
         .files
         .par_iter()
         .map(|path| {
-            let outcome = LoadedSignal::load(path, &args.input).and_then(|signal| {
-                let window_s = args.window_s.unwrap_or(model.metadata.training.window_s);
-                signal.operating_point.check_window(window_s).map_err(|e| signal::operating_point_error(path, e))?;
-                let diagnosis = diagnose(&model, &signal.samples, signal.sample_rate, signal.shaft, options)?;
-                match &plots {
-                    Some(targets) => targets.write(path, diagnosis),
-                    None => Ok(diagnosis),
-                }
+            let outcome = diagnose_file(&model, path, args, range, options).and_then(|diagnosis| match &plots {
+                Some(targets) => targets.write(path, diagnosis),
+                None => Ok(diagnosis),
             });
             match outcome {
                 Ok(d) => FileDiagnosis { file: path.display().to_string(), diagnosis: Some(d), error: None },
@@ -458,6 +461,32 @@ fn diagnose_files(args: &DiagnoseArgs, out: &mut dyn Write) -> anyhow::Result<()
         anyhow::bail!("{failed} of {} files could not be diagnosed (see above)", results.len());
     }
     Ok(())
+}
+
+/// One file diagnosed at the speed its file or `--rpm` states, else at the speed estimated from it.
+fn diagnose_file(
+    model: &ModelFile,
+    path: &Path,
+    args: &DiagnoseArgs,
+    range: Option<SpeedPrior>,
+    options: DiagnoseOptions,
+) -> anyhow::Result<RecordDiagnosis> {
+    let opts = ReadOptions { channel: args.input.channel.clone(), ..ReadOptions::default() };
+    let recording = read_recording(path, &opts)?;
+    let window_s = args.window_s.unwrap_or(model.metadata.training.window_s);
+    let (sample_rate, stated) =
+        resolve_rate_and_speed(recording.sample_rate, recording.shaft_speed, &args.input.caller(), window_s)
+            .map_err(|e| signal::operating_point_error(path, e))?;
+    let stated = stated.map(|(op, by)| {
+        let source = match by {
+            StatedBy::File => SpeedSource::File,
+            StatedBy::Caller => SpeedSource::Given,
+        };
+        (op.shaft, source)
+    });
+    let speed = SpeedInput { stated, range };
+    diagnose_with_speed(model, &recording.samples, sample_rate, speed, options)
+        .with_context(|| format!("{}", path.display()))
 }
 
 /// Where `spall diagnose --plot` writes each file's picture.
@@ -514,7 +543,10 @@ fn write_diagnosis_table(classes: &[FaultLabel], results: &[FileDiagnosis], out:
         for c in classes {
             write!(out, " {:>10}", c.as_str())?;
         }
-        writeln!(out, "  windows  fault lines (x background, 1st harmonic)  severity  warnings")?;
+        writeln!(
+            out,
+            "  windows  fault lines (x background, 1st harmonic)  severity  speed (source)          warnings"
+        )?;
         for r in results {
             match (&r.diagnosis, &r.error) {
                 (Some(d), _) => {
@@ -541,7 +573,8 @@ fn write_diagnosis_table(classes: &[FaultLabel], results: &[FileDiagnosis], out:
                         }
                         None => "-".to_string(),
                     };
-                    write!(out, "  {:>7}  {:<42}  {severity:<8}", d.windows.len(), lines.join(" "))?;
+                    let speed = format!("{:.1} rpm {}", d.speed.rpm, d.speed.source.as_str());
+                    write!(out, "  {:>7}  {:<42}  {severity:<8}  {speed:<22}", d.windows.len(), lines.join(" "))?;
                     writeln!(out, "  {}", warnings.join(","))?;
                 }
                 (None, Some(e)) => writeln!(out, "{:<48} error: {e}", r.file)?,

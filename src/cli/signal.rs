@@ -15,7 +15,8 @@ pub struct InputArgs {
     /// channel index (WAV, .npy).
     #[arg(long)]
     pub channel: Option<String>,
-    /// Shaft speed in rpm, when the file does not state it (when it does, the two must agree within 1 %).
+    /// Shaft speed in rpm, when the file does not state it (when it does, the two must agree within 1 %); `spall
+    /// diagnose` without either estimates it from the record.
     #[arg(long)]
     pub rpm: Option<f64>,
     /// Sample rate in Hz, when the file does not state it (when it does, the two must agree).
@@ -24,7 +25,7 @@ pub struct InputArgs {
 }
 
 impl InputArgs {
-    fn caller(&self) -> CallerOperatingPoint {
+    pub(crate) fn caller(&self) -> CallerOperatingPoint {
         CallerOperatingPoint { sample_rate_hz: self.sample_rate_hz, shaft_speed: self.rpm.map(StatedSpeed::Rpm) }
     }
 }

@@ -1,7 +1,7 @@
 //! What makes a record impossible to diagnose.
 
 use crate::classifier::ClassifierError;
-use crate::dsp::{DspError, ResampleError};
+use crate::dsp::{DspError, ResampleError, SpeedError};
 use crate::features::FeatureError;
 
 /// Errors that make a record impossible to diagnose; each names the input at fault.
@@ -30,4 +30,17 @@ pub enum DiagnosisError {
     Model { source: ClassifierError },
     #[error("features: {source}")]
     Features { source: FeatureError },
+    #[error("the shaft speed is required: {reason}")]
+    SpeedRequired { reason: SpeedUnknown },
+    #[error("speed range: {source}")]
+    SpeedRange { source: SpeedError },
+}
+
+/// Why a record given without a shaft speed has none to be diagnosed at.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SpeedUnknown {
+    #[error("the estimate within [{low_rpm:.1}, {high_rpm:.1}] rpm is not confident (confidence {confidence:.3})")]
+    NotConfident { low_rpm: f64, high_rpm: f64, confidence: f64 },
+    #[error("it cannot be estimated from this record: {source}")]
+    Unsearchable { source: SpeedError },
 }

@@ -9,6 +9,9 @@
 //!
 //! [`diagnose`] runs named steps, each a module of its own (they depend one way: a step uses only the steps and
 //! types before it):
+//! 0. `speed`: the shaft speed stated (checked against the one the record's spectrum shows: `speed_mismatch`,
+//!    `speed_varies`) or, when none is, estimated within the model's training range widened by 10 % (or the
+//!    caller's range) and used when confident;
 //! 1. `prepare`: the acquisition checked (clipping, silence) and the record brought to the model's rate;
 //! 2. `plan`: the window length, the checks that the model's features fit the record, the windows;
 //! 3. `window`: one window's spectrum, features and probabilities;
@@ -27,6 +30,7 @@ mod evidence;
 mod plan;
 mod prepare;
 mod severity;
+mod speed;
 mod warning;
 mod window;
 
@@ -35,12 +39,13 @@ use std::collections::BTreeMap;
 use serde::Serialize;
 
 pub use aggregate::WindowDiagnosis;
-pub use error::DiagnosisError;
+pub use error::{DiagnosisError, SpeedUnknown};
 pub use evidence::{
     Evidence, EvidenceScope, LineEvidence, LineFeatureEvidence, EVIDENCE_BACKGROUND_ORDERS, EVIDENCE_TOLERANCE,
     MAX_EVIDENCE_POINTS,
 };
 pub use plan::MIN_BINS_PER_BAND;
+pub use speed::{speed_tolerance, SpeedInput, SpeedReading, SpeedSource, TRAINING_RANGE_WIDENING};
 pub use warning::{Warning, WarningCode};
 
 use crate::bearing::CharacteristicOrders;
@@ -62,6 +67,8 @@ pub struct RecordDiagnosis {
     pub scores: BTreeMap<FaultLabel, f64>,
     pub sample_rate_hz: f64,
     pub shaft_speed_rpm: f64,
+    /// The speed diagnosed at, where it came from, and the speed the record's spectrum says.
+    pub speed: SpeedReading,
     pub duration_s: f64,
     pub window_s: f64,
     pub characteristic_frequencies: CharacteristicFrequencies,
@@ -88,7 +95,8 @@ pub struct DiagnoseOptions {
     pub severity: SeverityInputs,
 }
 
-/// Diagnose `samples` with `model`. See the module docs.
+/// Diagnose `samples` with `model` at a stated speed `shaft` (checked against the record's spectrum). See the
+/// module docs.
 pub fn diagnose(
     model: &ModelFile,
     samples: &[f64],
@@ -96,7 +104,21 @@ pub fn diagnose(
     shaft: ShaftSpeed,
     options: DiagnoseOptions,
 ) -> Result<RecordDiagnosis, DiagnosisError> {
+    diagnose_with_speed(model, samples, sample_rate, SpeedInput::given(shaft), options)
+}
+
+/// Diagnose `samples` with `model` at the speed `speed` states, or the speed estimated from the record when it
+/// states none. See the module docs.
+pub fn diagnose_with_speed(
+    model: &ModelFile,
+    samples: &[f64],
+    sample_rate: SampleRate,
+    speed: SpeedInput,
+    options: DiagnoseOptions,
+) -> Result<RecordDiagnosis, DiagnosisError> {
     let window_s = plan::window_length(model, options.window_s)?;
+    let speed = speed::resolve_speed(model, samples, sample_rate, speed, window_s)?;
+    let shaft = speed.shaft;
     let record = prepare::prepare(model, samples, sample_rate)?;
     let plan = plan::plan_windows(model, &record, shaft, window_s)?;
 
@@ -121,6 +143,7 @@ pub fn diagnose(
         record.rate_warnings.as_slice(),
         &plan.warnings,
         &prepare::training_range_warnings(model, record.sample_rate, shaft),
+        &speed.warnings,
         &record.acquisition_warnings,
         severity_warning.as_slice(),
     ]
@@ -131,6 +154,7 @@ pub fn diagnose(
         scores: answer.diagnosis.scores,
         sample_rate_hz: record.sample_rate.hz(),
         shaft_speed_rpm: shaft.rpm(),
+        speed: speed.reading,
         duration_s: record.duration_s(),
         window_s,
         characteristic_frequencies: CharacteristicFrequencies {

@@ -27,11 +27,15 @@ pub enum WarningCode {
     /// The severity could not be computed for this record (too short for the band's low edge, a rate below its
     /// high edge).
     SeverityNotComputed,
+    /// The speed read from the record's spectrum differs from the stated one by more than the model absorbs.
+    SpeedMismatch,
+    /// The speed read over the record's windows drifts by more than the model absorbs.
+    SpeedVaries,
 }
 
 impl WarningCode {
     /// Every code, in the order the variants are declared.
-    pub const ALL: [WarningCode; 9] = [
+    pub const ALL: [WarningCode; 11] = [
         WarningCode::Decimated,
         WarningCode::TailNotDiagnosed,
         WarningCode::ShorterThanWindow,
@@ -41,6 +45,8 @@ impl WarningCode {
         WarningCode::Silent,
         WarningCode::UnitNotStated,
         WarningCode::SeverityNotComputed,
+        WarningCode::SpeedMismatch,
+        WarningCode::SpeedVaries,
     ];
 
     /// The name the code is serialised as.
@@ -55,6 +61,8 @@ impl WarningCode {
             WarningCode::Silent => "silent",
             WarningCode::UnitNotStated => "unit_not_stated",
             WarningCode::SeverityNotComputed => "severity_not_computed",
+            WarningCode::SpeedMismatch => "speed_mismatch",
+            WarningCode::SpeedVaries => "speed_varies",
         }
     }
 }
@@ -96,7 +104,9 @@ mod tests {
                 "clipping",
                 "silent",
                 "unit_not_stated",
-                "severity_not_computed"
+                "severity_not_computed",
+                "speed_mismatch",
+                "speed_varies"
             ]
         );
         for code in WarningCode::ALL {

@@ -176,24 +176,7 @@ impl OperatingPoint {
         caller: &CallerOperatingPoint,
     ) -> Result<Self, OperatingPointError> {
         let given = caller.check()?;
-        let sample_rate = match (file_rate, given.sample_rate) {
-            (Some(file), Some(caller)) if relative_difference(file.hz(), caller.hz()) > RATE_TOLERANCE => {
-                return Err(OperatingPointError::Disagree {
-                    field: OperatingField::SampleRate,
-                    file_value: file.hz(),
-                    caller_value: caller.hz(),
-                    tolerance: "within a relative 1e-9",
-                });
-            }
-            (Some(file), _) => file,
-            (None, Some(caller)) => caller,
-            (None, None) => {
-                return Err(OperatingPointError::Missing {
-                    field: OperatingField::SampleRate,
-                    hint: "give the record's sample rate in Hz",
-                })
-            }
-        };
+        let sample_rate = resolve_rate(file_rate, given.sample_rate)?;
         let (shaft, shaft_unit) = match (file_shaft, given.shaft) {
             (Some(file), Some((caller, unit))) if relative_difference(file.rpm(), caller.rpm()) > RPM_TOLERANCE => {
                 let (file_value, caller_value) = match unit {
@@ -237,6 +220,55 @@ impl OperatingPoint {
     pub fn check_window(&self, window_s: f64) -> Result<(), OperatingPointError> {
         check_window(self.shaft, self.shaft_unit, window_s)
     }
+}
+
+/// The sample rate of a record by the rule in the module docs (the file's, the caller's filling it): for a record
+/// whose shaft speed is to be estimated.
+pub fn resolve_rate(
+    file_rate: Option<SampleRate>,
+    caller_rate: Option<SampleRate>,
+) -> Result<SampleRate, OperatingPointError> {
+    match (file_rate, caller_rate) {
+        (Some(file), Some(caller)) if relative_difference(file.hz(), caller.hz()) > RATE_TOLERANCE => {
+            Err(OperatingPointError::Disagree {
+                field: OperatingField::SampleRate,
+                file_value: file.hz(),
+                caller_value: caller.hz(),
+                tolerance: "within a relative 1e-9",
+            })
+        }
+        (Some(file), _) => Ok(file),
+        (None, Some(caller)) => Ok(caller),
+        (None, None) => Err(OperatingPointError::Missing {
+            field: OperatingField::SampleRate,
+            hint: "give the record's sample rate in Hz",
+        }),
+    }
+}
+
+/// Who stated the shaft speed an operating point holds.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum StatedBy {
+    File,
+    Caller,
+}
+
+/// [`OperatingPoint::resolve`] for a record whose speed may be estimated: when neither the file nor the caller
+/// states one, the rate alone (`None` for the operating point); else the operating point, checked against a window
+/// of `window_s`, and who stated its speed.
+pub fn resolve_rate_and_speed(
+    file_rate: Option<SampleRate>,
+    file_shaft: Option<ShaftSpeed>,
+    caller: &CallerOperatingPoint,
+    window_s: f64,
+) -> Result<(SampleRate, Option<(OperatingPoint, StatedBy)>), OperatingPointError> {
+    if file_shaft.is_none() && caller.shaft_speed.is_none() {
+        return Ok((resolve_rate(file_rate, caller.check()?.sample_rate)?, None));
+    }
+    let op = OperatingPoint::resolve(file_rate, file_shaft, caller)?;
+    op.check_window(window_s)?;
+    let by = if file_shaft.is_some() { StatedBy::File } else { StatedBy::Caller };
+    Ok((op.sample_rate, Some((op, by))))
 }
 
 /// [`OperatingPoint::check_window`] for a shaft speed alone (the rule does not involve the rate).

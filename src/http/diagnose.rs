@@ -27,8 +27,12 @@ use super::extract::{
     caller_operating_point, check_samples, media_type, ApiBytes, ApiMultipart, ApiQuery, MediaType, Permitted,
 };
 use super::state::{AppState, UPLOADS_DIR, UPLOAD_PERMIT_BYTES};
-use crate::diagnosis::{diagnose, DiagnoseOptions, EvidenceScope, RecordDiagnosis};
-use crate::formats::operating_point::{check_window, CallerOperatingPoint, OperatingPoint, OperatingPointError};
+use crate::diagnosis::{diagnose_with_speed, DiagnoseOptions, EvidenceScope, RecordDiagnosis, SpeedInput, SpeedSource};
+use crate::domain::{SampleRate, ShaftSpeed};
+use crate::dsp::SpeedPrior;
+use crate::formats::operating_point::{
+    check_window, resolve_rate_and_speed, CallerOperatingPoint, OperatingPointError, StatedBy,
+};
 use crate::formats::{ReadLimits, ReadOptions};
 use crate::model_store::ServedModel;
 use crate::severity::{AccelerationUnit, IsoGroup, SeverityInputs};
@@ -46,6 +50,8 @@ pub struct DiagnoseQuery {
     pub window: Option<usize>,
     pub units: Option<String>,
     pub iso_group: Option<String>,
+    /// `LO:HI` in rpm: where to search the speed of a record sent without one.
+    pub speed_range_rpm: Option<String>,
 }
 
 /// Query parameters of `POST /v1/diagnose/files` (the rest are form fields).
@@ -146,6 +152,9 @@ pub struct DiagnoseRequest {
     pub model: Option<String>,
     #[serde(default)]
     pub window_s: Option<f64>,
+    /// `LO:HI` in rpm: where to search the speed when none is given.
+    #[serde(default)]
+    pub speed_range_rpm: Option<String>,
 }
 
 /// Which model answered.
@@ -203,6 +212,37 @@ struct RecordInput {
     caller: CallerOperatingPoint,
     model: Option<String>,
     window_s: Option<f64>,
+    speed_range: Option<SpeedPrior>,
+}
+
+/// `LO:HI` in rpm, the range a speed is searched in.
+fn parse_speed_range(text: Option<&str>) -> Result<Option<SpeedPrior>, ApiError> {
+    let Some(text) = text else { return Ok(None) };
+    let invalid = |why: String| ApiError::invalid("speed_range_rpm", format!("speed_range_rpm '{text}': {why}"));
+    let (low, high) = text.split_once(':').ok_or_else(|| invalid("expected LO:HI in rpm, e.g. 1500:2000".into()))?;
+    let number = |s: &str| s.trim().parse::<f64>().map_err(|_| invalid(format!("'{s}' is not a number")));
+    SpeedPrior::from_rpm(number(low)?, number(high)?).map(Some).map_err(|e| invalid(e.to_string()))
+}
+
+/// The record's rate and its speed: the file's, else the caller's (checked against the window), else none, to be
+/// estimated within `range`.
+fn record_speed(
+    file: (Option<SampleRate>, Option<ShaftSpeed>),
+    caller: &CallerOperatingPoint,
+    range: Option<SpeedPrior>,
+    window_s: f64,
+) -> Result<(SampleRate, SpeedInput), OperatingPointError> {
+    let (rate, stated) = resolve_rate_and_speed(file.0, file.1, caller, window_s)?;
+    let stated = stated.map(|(op, by)| (op.shaft, speed_source(by)));
+    Ok((rate, SpeedInput { stated, range }))
+}
+
+/// Where a stated speed came from, in the answer's words.
+pub(crate) fn speed_source(by: StatedBy) -> SpeedSource {
+    match by {
+        StatedBy::File => SpeedSource::File,
+        StatedBy::Caller => SpeedSource::Given,
+    }
 }
 
 /// `POST /v1/diagnose`.
@@ -228,30 +268,33 @@ pub async fn diagnose_record(
             let request = state.run_cpu(move || parse_json_request(&body)).await??;
             let (caller, _) =
                 caller_operating_point(Some(request.sample_rate_hz), request.shaft_speed_rpm, request.shaft_speed_hz)?;
+            let range = request.speed_range_rpm.as_deref().or(query.speed_range_rpm.as_deref());
             RecordInput {
                 samples: request.acceleration,
                 caller,
                 model: request.model.or(query.model),
                 window_s: request.window_s.or(query.window_s),
+                speed_range: parse_speed_range(range)?,
             }
         }
         _ => {
             let samples = binary_samples(&body, max_samples)?;
             let (caller, _) =
                 caller_operating_point(query.sample_rate_hz, query.shaft_speed_rpm, query.shaft_speed_hz)?;
-            RecordInput { samples, caller, model: query.model, window_s: query.window_s }
+            let speed_range = parse_speed_range(query.speed_range_rpm.as_deref())?;
+            RecordInput { samples, caller, model: query.model, window_s: query.window_s, speed_range }
         }
     };
     check_samples(&input.samples, max_samples)?;
     let model = state.models.get(input.model.as_deref())?;
-    let op = OperatingPoint::resolve(None, None, &input.caller)?;
-    op.check_window(input.window_s.unwrap_or(model.model.metadata.training.window_s))?;
+    let window_s = input.window_s.unwrap_or(model.model.metadata.training.window_s);
+    let (sample_rate, speed) = record_speed((None, None), &input.caller, input.speed_range, window_s)?;
     let served = Arc::clone(&model);
     let options = answer.diagnose_options(input.window_s);
     let samples = input.samples;
     let answered = state
         .run_cpu(move || -> Result<RecordAnswer, ApiError> {
-            let diagnosis = diagnose(&served.model, &samples, op.sample_rate, op.shaft, options)?;
+            let diagnosis = diagnose_with_speed(&served.model, &samples, sample_rate, speed, options)?;
             if answer.svg {
                 let svg = crate::plot::diagnosis_svg(RECORD_TITLE, &diagnosis).map_err(ApiError::internal)?;
                 return Ok(RecordAnswer::Svg(diagnosis.label, svg));
@@ -364,6 +407,7 @@ struct BatchFields {
     channel: Option<String>,
     model: Option<String>,
     window_s: Option<f64>,
+    speed_range_rpm: Option<String>,
 }
 
 fn number_field(name: &str, text: &str) -> Result<f64, ApiError> {
@@ -444,6 +488,7 @@ async fn read_batch(state: &AppState, mut multipart: axum::extract::Multipart) -
             "window_s" => fields.window_s = Some(number_field(&name, &text)?),
             "channel" => fields.channel = Some(text.trim().to_string()).filter(|c| !c.is_empty()),
             "model" => fields.model = Some(text.trim().to_string()).filter(|c| !c.is_empty()),
+            "speed_range_rpm" => fields.speed_range_rpm = Some(text.trim().to_string()).filter(|c| !c.is_empty()),
             other => {
                 return Err(ApiError::invalid(
                     other,
@@ -542,7 +587,10 @@ impl BatchJob {
         let bytes = crate::formats::read_file_bytes(path, &limits)?;
         let opts = ReadOptions { channel: self.fields.channel.clone(), limits };
         let recording = crate::formats::read_recording_bytes(name, &bytes, &opts)?;
-        let op = OperatingPoint::of_recording(&recording, &self.caller).map_err(|err| {
+        let window_s = self.fields.window_s.unwrap_or(self.model.model.metadata.training.window_s);
+        let range = parse_speed_range(self.fields.speed_range_rpm.as_deref())?;
+        let file = (recording.sample_rate, recording.shaft_speed);
+        let (sample_rate, speed) = record_speed(file, &self.caller, range, window_s).map_err(|err| {
             let missing = matches!(err, OperatingPointError::Missing { .. });
             let mut api = ApiError::from(err);
             api.message = if missing {
@@ -553,9 +601,8 @@ impl BatchJob {
             api
         })?;
         check_samples(&recording.samples, self.max_samples)?;
-        op.check_window(self.fields.window_s.unwrap_or(self.model.model.metadata.training.window_s))?;
         let options = self.answer.diagnose_options(self.fields.window_s);
-        let diagnosis = diagnose(&self.model.model, &recording.samples, op.sample_rate, op.shaft, options)?;
+        let diagnosis = diagnose_with_speed(&self.model.model, &recording.samples, sample_rate, speed, options)?;
         self.answer.response(name, diagnosis, &self.model)
     }
 }

@@ -263,6 +263,10 @@ impl From<DiagnosisError> for ApiError {
                 source: FeatureError::SpanBelowResolution { .. } | FeatureError::BadOrderStep { .. },
             } => "shaft_speed_rpm",
             DiagnosisError::Model { .. } | DiagnosisError::Features { .. } => return ApiError::internal(err),
+            DiagnosisError::SpeedRange { .. } => "speed_range_rpm",
+            DiagnosisError::SpeedRequired { reason } => {
+                return ApiError::invalid("shaft_speed_rpm", format!("shaft_speed_rpm is required: {reason}"))
+            }
         };
         ApiError::invalid(field, err.to_string())
     }
