@@ -43,7 +43,9 @@ paths:
         JSON body with the samples, or a binary body (`application/octet-stream`, little-endian f32 samples) with the
         same fields as query parameters. The record is cut into non-overlapping windows of `window_s` (default: the
         model's training window); each window is diagnosed and the record's scores are the mean of the windows'.
-        At most `SPALL_MAX_CONCURRENT_DIAGNOSES` diagnoses (records or batches) run at once; a request waits up to
+        Without `shaft_speed_rpm`/`shaft_speed_hz` the shaft speed is estimated from the record's spectrum within
+        `speed_range_rpm` (default: the model's training range widened by 10 %) and used when confident; the answer's
+        `speed` says which speed was used and where it came from. At most `SPALL_MAX_CONCURRENT_DIAGNOSES` diagnoses (records or batches) run at once; a request waits up to
         `SPALL_DIAGNOSIS_WAIT_S` for its turn before its body is read, then gets 503 with `Retry-After`. Samples must
         be finite and at most 1e15 in magnitude. With `Accept: image/svg+xml` (named before any JSON type) the answer
         is the picture of the evidence: the envelope spectrum in shaft orders up to the highest order the model reads
@@ -53,6 +55,7 @@ paths:
         - $ref: '#/components/parameters/SampleRateQuery'
         - $ref: '#/components/parameters/ShaftSpeedRpmQuery'
         - $ref: '#/components/parameters/ShaftSpeedHzQuery'
+        - $ref: '#/components/parameters/SpeedRangeQuery'
         - $ref: '#/components/parameters/ModelQuery'
         - $ref: '#/components/parameters/WindowQuery'
         - $ref: '#/components/parameters/IncludeQuery'
@@ -95,8 +98,9 @@ paths:
       summary: Diagnose a batch of recording files.
       description: |
         Multipart form: one or more `file` parts (.mat, Paderborn and CWRU layouts, .wav, .csv, .npy), and optional
-        fields `shaft_speed_rpm`, `sample_rate_hz`, `channel`, `model`, `window_s` for files that do not carry them
-        (see the operating point rule above; impossible form values fail the whole request with 422). One result per
+        fields `shaft_speed_rpm`, `sample_rate_hz`, `channel`, `model`, `window_s` for files that do not carry them,
+        and `speed_range_rpm` (`LO:HI`) where to estimate the speed of a file that states none and is sent without
+        `shaft_speed_rpm` (see the operating point rule above; impossible form values fail the whole request with 422). One result per
         file in upload order; a bad file, or one whose own rate or speed disagrees with the form's, gets its own
         error entry and does not fail the others. A batch takes one diagnosis turn, like a record. A file larger than
         the whole `SPALL_UPLOAD_SPACE_BYTES` is 413; one that does not fit in what other uploads leave free is 503.
@@ -127,6 +131,9 @@ paths:
                   type: string
                 window_s:
                   type: number
+                speed_range_rpm:
+                  type: string
+                  description: '`LO:HI` in rpm, e.g. `1500:2000`.'
       responses:
         '200':
           description: One entry per uploaded file, in upload order.
@@ -423,6 +430,16 @@ components:
       schema:
         type: number
         exclusiveMinimum: 0
+    SpeedRangeQuery:
+      name: speed_range_rpm
+      in: query
+      required: false
+      description: |
+        `LO:HI` in rpm: without a shaft speed, the range the speed is estimated in from the record's spectrum
+        (default: the model's training range widened by 10 %). Without a confident estimate the answer is 422 on
+        `shaft_speed_rpm`.
+      schema:
+        type: string
     ModelQuery:
       name: model
       in: query
@@ -596,6 +613,9 @@ components:
         window_s:
           type: number
           exclusiveMinimum: 0
+        speed_range_rpm:
+          type: string
+          description: '`LO:HI` in rpm: where to estimate the speed when none is given (see the query parameter).'
     Scores:
       type: object
       description: Probability per class; they sum to 1.
@@ -616,6 +636,10 @@ components:
       properties:
         code:
           type: string
+          description: |
+            A snake-case code, among them `speed_mismatch` (a confident estimate from the record's spectrum differs
+            from the stated speed by more than the model's slip tolerance; the message says by how much) and
+            `speed_varies` (the speed over the record's windows drifts by more than that tolerance).
         message:
           type: string
     WindowDiagnosis:
@@ -702,7 +726,7 @@ components:
         note: { type: string }
     Diagnosis:
       type: object
-      required: [label, scores, model, sample_rate_hz, shaft_speed_rpm, duration_s, window_s, characteristic_frequencies, windows, warnings, lines]
+      required: [label, scores, model, sample_rate_hz, shaft_speed_rpm, speed, duration_s, window_s, characteristic_frequencies, windows, warnings, lines]
       properties:
         label:
           type: string
@@ -716,6 +740,17 @@ components:
             created_at: { type: string }
         sample_rate_hz: { type: number }
         shaft_speed_rpm: { type: number }
+        speed:
+          type: object
+          description: The speed diagnosed at, where it came from, and the speed read from the record's spectrum.
+          required: [rpm, source, estimate_rpm, confidence]
+          properties:
+            rpm: { type: number }
+            source: { type: string, enum: [given, file, estimated] }
+            estimate_rpm:
+              type: [number, 'null']
+              description: Null when the record cannot be searched (too short, a rate too low for the range).
+            confidence: { type: [number, 'null'] }
         duration_s: { type: number }
         window_s: { type: number }
         characteristic_frequencies:
