@@ -4,6 +4,7 @@
 //! comes back as an `anyhow::Error` whose chain says which file, field or value was wrong, printed to stderr with a
 //! non-zero exit.
 
+mod evaluate_speed;
 mod signal;
 mod speed;
 mod train;

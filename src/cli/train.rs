@@ -91,6 +91,17 @@ pub struct EvaluateArgs {
     /// Also draw the window confusion matrix (counts and row percentages) as an SVG to this file.
     #[arg(long = "plot-confusion")]
     pub plot_confusion: Option<PathBuf>,
+    /// `estimated`: diagnose every record at the speed its file states and again with the speed withheld
+    /// (estimated from the record), and compare the two; `file` (the default): the evaluation at the file's speed.
+    #[arg(long, value_enum, default_value_t = EvaluateSpeed::File)]
+    pub speed: EvaluateSpeed,
+}
+
+/// Which shaft speed `spall evaluate` diagnoses at.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum EvaluateSpeed {
+    File,
+    Estimated,
 }
 
 #[derive(Debug, clap::Subcommand)]
@@ -313,6 +324,14 @@ fn write_files(s: &mut String, r: &EvaluationReport) {
 
 pub fn evaluate(args: &EvaluateArgs, out: &mut dyn Write) -> anyhow::Result<()> {
     let model = crate::model_file::load(&args.model)?;
+    if args.speed == EvaluateSpeed::Estimated {
+        let mut text = Vec::new();
+        with_threads(args.threads, || {
+            super::evaluate_speed::evaluate_speed(&model, &args.data, args.window_s, &mut text)
+        })??;
+        out.write_all(&text)?;
+        return Ok(());
+    }
     let opts = EvaluateOptions { window_s: args.window_s, target_sample_rate_hz: args.sample_rate_hz };
     let cancel = AtomicBool::new(false);
     let report = with_threads(args.threads, || {
