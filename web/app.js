@@ -264,10 +264,18 @@
     return section;
   }
 
+  /** Where the speed came from, and what the record's spectrum says when the speed was stated. */
+  function speedSource(s) {
+    if (!s || !s.source) return "";
+    const from = { estimated: "estimated from the record", file: "from the file", given: "given" }[s.source] || s.source;
+    const says = s.source !== "estimated" && typeof s.estimate_rpm === "number" ? `; the record says ${fmt(s.estimate_rpm, 4)} rpm` : "";
+    return ` (${from}${says})`;
+  }
+
   function facts(d) {
     const items = [];
     if (d.model && d.model.id) items.push(`model ${d.model.id}`);
-    if (typeof d.shaft_speed_rpm === "number") items.push(`${fmt(d.shaft_speed_rpm, 4)} rpm`);
+    if (typeof d.shaft_speed_rpm === "number") items.push(`${fmt(d.shaft_speed_rpm, 4)} rpm${speedSource(d.speed)}`);
     if (typeof d.sample_rate_hz === "number") items.push(`${fmt(d.sample_rate_hz, 5)} Hz`);
     if (typeof d.duration_s === "number") items.push(`${fmt(d.duration_s)} s`);
     if (Array.isArray(d.windows)) items.push(`${d.windows.length} window${d.windows.length === 1 ? "" : "s"} of ${fmt(d.window_s)} s`);
