@@ -2,7 +2,9 @@
 //! (`models/default.spall`): the estimate's goal is under 10 % of a diagnosis. The record is seeded and synthetic:
 //! 12 shaft harmonics at 1772 rpm, an inner race fault's impacts ringing a 3 kHz resonance, white noise.
 //! Single-threaded. `estimate_from_rfft` times the search alone, from the record's transform, which an envelope
-//! spectrum computes anyway. Run with `cargo bench --bench speed`.
+//! spectrum computes anyway. A diagnosis runs the estimate itself (to check a stated speed, or to find one):
+//! `diagnose_default_model` is at a stated speed, `diagnose_speed_withheld` with none. Run with
+//! `cargo bench --bench speed`.
 
 use std::f64::consts::TAU;
 use std::hint::black_box;
@@ -10,7 +12,7 @@ use std::hint::black_box;
 use criterion::{criterion_group, criterion_main, Criterion};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use spall::diagnosis::{diagnose, DiagnoseOptions};
+use spall::diagnosis::{diagnose, diagnose_with_speed, DiagnoseOptions, SpeedInput};
 use spall::domain::{SampleRate, ShaftSpeed};
 use spall::dsp::FftPlanCache;
 use spall::dsp::{estimate_shaft_speed, estimate_shaft_speed_from_rfft, SpeedEstimatorValidParams, SpeedPrior};
@@ -63,6 +65,9 @@ fn benches(c: &mut Criterion) {
     });
     group.bench_function("diagnose_default_model", |b| {
         b.iter(|| diagnose(&model, black_box(&x), rate, shaft, options).unwrap())
+    });
+    group.bench_function("diagnose_speed_withheld", |b| {
+        b.iter(|| diagnose_with_speed(&model, black_box(&x), rate, SpeedInput::default(), options).unwrap())
     });
     group.finish();
 }
