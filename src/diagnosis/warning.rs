@@ -34,11 +34,15 @@ pub enum WarningCode {
     NoBaseline,
     /// The shaft speed lies outside the speeds of the healthy recordings behind the baseline.
     SpeedOutsideBaseline,
+    /// The speed read from the record's spectrum differs from the stated one by more than the model absorbs.
+    SpeedMismatch,
+    /// The speed read over the record's windows drifts by more than the model absorbs.
+    SpeedVaries,
 }
 
 impl WarningCode {
     /// Every code, in the order the variants are declared.
-    pub const ALL: [WarningCode; 12] = [
+    pub const ALL: [WarningCode; 14] = [
         WarningCode::Decimated,
         WarningCode::TailNotDiagnosed,
         WarningCode::ShorterThanWindow,
@@ -51,6 +55,8 @@ impl WarningCode {
         WarningCode::BearingMismatch,
         WarningCode::NoBaseline,
         WarningCode::SpeedOutsideBaseline,
+        WarningCode::SpeedMismatch,
+        WarningCode::SpeedVaries,
     ];
 
     /// The name the code is serialised as.
@@ -68,6 +74,8 @@ impl WarningCode {
             WarningCode::BearingMismatch => "bearing_mismatch",
             WarningCode::NoBaseline => "no_baseline",
             WarningCode::SpeedOutsideBaseline => "speed_outside_baseline",
+            WarningCode::SpeedMismatch => "speed_mismatch",
+            WarningCode::SpeedVaries => "speed_varies",
         }
     }
 }
@@ -112,7 +120,9 @@ mod tests {
                 "severity_not_computed",
                 "bearing_mismatch",
                 "no_baseline",
-                "speed_outside_baseline"
+                "speed_outside_baseline",
+                "speed_mismatch",
+                "speed_varies"
             ]
         );
         for code in WarningCode::ALL {
