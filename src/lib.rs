@@ -1,23 +1,20 @@
 //! # spall: rolling-element bearing diagnosis from vibration
 //!
-//! Architecture, one way down (a module only uses the ones below it):
+//! Architecture in layers, one way down: a module uses only modules of the layers below its own, and within a layer
+//! only those an arrow shows (`python3 .ci/structure.py` refuses any import cycle):
 //!
 //! ```text
-//!   main.rs ──► cli ─────────────────────────────┐          service layer (async, tokio/axum)
-//!                │                               │          http ──► model_store, machine_store, jobs
-//!                ▼                               ▼            │           │
-//!           dataset ──► simulation          diagnosis ◄───────┴───────────┘
-//!              │            │                  │
-//!              ▼            ▼                  ▼
-//!           training ──► classifier, model_file ──► features, baseline ──► dsp
-//!              │                                                           │
-//!              └──► formats ───────────────┬───────────────────────────────┘
-//!                                          ▼
-//!                               domain, bearing (newtypes parsed at the boundary)
+//!   main.rs ──► cli                                        thin: flags, tables, progress bars
+//!   service  ─► http ──► jobs ──► model_store, machine_store    async (tokio/axum) and job workers
+//!   ───────────────────────────────────────────────────────── pure and synchronous below this line
+//!   7  commission, plot          a machine commissioned; pictures of an answer
+//!   6  dataset, training, diagnosis
+//!   5  model_file ──► classifier
+//!   4  machine
+//!   3  features, simulation, severity, baseline
+//!   2  dsp, formats
+//!   1  bearing, persist ──► domain (newtypes parsed at the boundary)
 //! ```
-//!
-//! [`plot`] (over `diagnosis`, `features`, `dsp`, `bearing`) and [`severity`] (over `dsp`) are pure leaves that `cli` and `http`
-//! draw on.
 //!
 //! Numerical modules are pure and synchronous; only [`http`], [`jobs`], [`model_store`] and [`machine_store`] touch
 //! threads or async, and CPU work runs on a rayon pool or the job workers, never on the runtime's threads.
@@ -36,9 +33,13 @@
 //! - [`training`]: windows, leave-one-group-out CV, Bayesian optimisation (GP + gp_hedge), search, evaluation;
 //!   `training::run` goes from manifests to a model file and from a model and manifests to scores;
 //!   `training::ensemble` trains one member per simulated-set draw into one model file.
-//! - [`diagnosis`]: one record through a model: windows, per-window and record scores, warnings, evidence.
+//! - [`diagnosis`]: one record through a model: the shaft speed (given or estimated), windows, per-window and record
+//!   scores with the members' agreement, the verdict against the healthy baseline, severity, warnings, evidence.
 //! - [`machine`]: a machine as a plant engineer describes it (bearing, operating speeds, sample rate, classes, sensor
 //!   mounting, rig), one type for the CLI, the service and model metadata.
+//! - [`commission`]: a machine description and its healthy recordings to a validated model: the simulated set
+//!   planned from the machine, the healthy recordings split in time, training, the healthy baseline, the validation
+//!   report; one entry point for `spall commission` and the service's commission job.
 //! - [`persist`]: the one atomic file writer (temporary file, fsync, rename, fsync of the folder), timestamps, and
 //!   the clean-up of a killed writer's leftovers; a leaf used by `model_file`, `dataset`, `model_store` and `jobs`.
 //! - [`plot`]: SVG pictures of the evidence: the envelope spectrum in orders with the bearing's lines marked and
@@ -49,8 +50,8 @@
 //! - [`machine_store`]: the service's machines and their uploaded healthy recordings under the data folder, with
 //!   disk quotas; what the commission job and the training-set job read recordings from.
 //! - [`jobs`]: background jobs, generic over their kind, on a bounded worker pool and one CPU pool, with records
-//!   that survive a restart; `jobs::training_set` and `jobs::commission` are the kinds that use `dataset`, `training`,
-//!   `model_store` and `machine_store`.
+//!   that survive a restart; `jobs::training_set` (over `dataset`, `training`) and `jobs::commission` (over
+//!   `commission`) are its kinds, writing into `model_store` and reading `machine_store`.
 //! - [`http`]: the axum service over hyper's server (timeouts, a connection bound, graceful shutdown).
 //! - [`cli`]: the `spall` command line, a thin layer over the modules above.
 
