@@ -87,12 +87,14 @@ fn header_text<'b>(file: &str, bytes: &'b [u8]) -> Result<(&'b str, usize), Form
 
 /// Kind, size in bytes and byte order of a dtype string such as `<f8`.
 fn dtype(file: &str, start: usize, descr: &str) -> Result<(Kind, usize, bool), FormatError> {
-    let (order, code) = descr.split_at(1.min(descr.len()));
-    let big_endian = match order {
-        "<" | "|" | "=" => false,
-        ">" => true,
+    // The byte order is the first character, which need not be one byte: a header is any UTF-8 text.
+    let mut chars = descr.chars();
+    let big_endian = match chars.next() {
+        Some('<' | '|' | '=') => false,
+        Some('>') => true,
         _ => return Err(corrupt(file, start, format!("dtype '{descr}' has no byte order"))),
     };
+    let code = chars.as_str();
     let (kind, size) = match code {
         "f4" => (Kind::Float, 4),
         "f8" => (Kind::Float, 8),
@@ -339,5 +341,14 @@ mod tests {
         assert!(read(&huge, Some("0")).is_err());
         assert!(matches!(read(&npy("<c16", false, "(1,)", &[0; 16]), None), Err(FormatError::Unsupported { .. })));
         assert!(matches!(read(&npy("<f8", false, "(2, 2, 2)", &[0; 64]), None), Err(FormatError::NotASignal { .. })));
+    }
+
+    #[test]
+    fn a_dtype_starting_with_a_multibyte_character_is_an_error_not_a_panic() {
+        // Found by the `npy` fuzz target (fuzz/regressions/npy/): 'Ē8' split at its first byte panicked.
+        for descr in ["\u{112}8", "\u{112}", "<\u{112}", "\u{1F600}f8"] {
+            let err = read(&npy(descr, false, "(1,)", &[0; 8]), None).unwrap_err();
+            assert!(err.to_string().contains("dtype"), "{descr}: {err}");
+        }
     }
 }
