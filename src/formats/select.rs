@@ -392,9 +392,12 @@ fn parse_path(path: &str) -> Option<(&str, Vec<Step<'_>>)> {
     }
     let mut steps = Vec::new();
     while !rest.is_empty() {
-        let (open, tail) = rest.split_at(1);
+        // By character, not byte: what follows a `)` or `}` is the caller's text and may be any character.
+        let mut chars = rest.chars();
+        let open = chars.next()?;
+        let tail = chars.as_str();
         match open {
-            "." => {
+            '.' => {
                 let end = tail.find(['.', '(', '{']).unwrap_or(tail.len());
                 if end == 0 {
                     return None;
@@ -402,11 +405,11 @@ fn parse_path(path: &str) -> Option<(&str, Vec<Step<'_>>)> {
                 steps.push(Step::Field(&tail[..end]));
                 rest = &tail[end..];
             }
-            "(" | "{" => {
-                let close = if open == "(" { ')' } else { '}' };
+            '(' | '{' => {
+                let close = if open == '(' { ')' } else { '}' };
                 let end = tail.find(close)?;
                 let index: usize = tail[..end].trim().parse().ok().filter(|&k| k >= 1)?;
-                steps.push(if open == "(" { Step::Paren(index) } else { Step::Brace(index) });
+                steps.push(if open == '(' { Step::Paren(index) } else { Step::Brace(index) });
                 rest = &tail[end + 1..];
             }
             _ => return None,
@@ -507,7 +510,8 @@ mod tests {
             ("S", vec![Step::Field("Y"), Step::Paren(7), Step::Field("Data")])
         );
         assert_eq!(parse_path("c{2}").unwrap(), ("c", vec![Step::Brace(2)]));
-        for bad in ["", ".a", "a..b", "a(0)", "a(x)", "a(1", "a{-1}"] {
+        // Any text after a closing bracket, multibyte characters included, is refused, never a panic.
+        for bad in ["", ".a", "a..b", "a(0)", "a(x)", "a(1", "a{-1}", "a(1)\u{112}", "a{2}\u{1F600}.b", "a(1)x"] {
             assert!(parse_path(bad).is_none(), "{bad} parsed");
         }
     }
