@@ -103,7 +103,10 @@ async fn the_service_estimates_checks_and_watches_the_shaft_speed() {
     assert_eq!(status, 200, "{answer}");
     assert_eq!(answer["speed"]["source"], "given", "{answer}");
     let message = warning(&answer, "speed_mismatch").unwrap_or_else(|| panic!("no speed_mismatch: {answer}"));
-    assert!(message.contains("-4.") && message.contains("line tolerance (1.76 %)"), "{message}");
+    let model = spall::model_file::load(std::path::Path::new("models/default.spall")).unwrap();
+    let (tolerance, _) = spall::diagnosis::speed_tolerance(&model);
+    let stated = format!("line tolerance ({:.2} %)", 100.0 * tolerance);
+    assert!(message.contains("-4.") && message.contains(&stated), "{message} lacks {stated}");
 
     // A speed that steps by 5 % halfway through a two-window record.
     let stepped = stepped_speed(IR007_RPM, IR007_RPM * 1.05, 7);
