@@ -142,8 +142,11 @@ fn concrete(template: &str) -> String {
     template.replace("{id}", "probe-id").replace("{name}", "probe-name")
 }
 
+/// A client that opens a connection per request: several cases are answered before their body is read (401, 413),
+/// after which the server closes the connection, and a pooled client could pick that connection up again in the
+/// moment before the close reaches it.
 fn client() -> reqwest::Client {
-    reqwest::Client::builder().timeout(Duration::from_secs(60)).build().unwrap()
+    reqwest::Client::builder().timeout(Duration::from_secs(60)).pool_max_idle_per_host(0).build().unwrap()
 }
 
 /// Sends requests and checks each answer's status against the documentation of its route.
