@@ -721,7 +721,9 @@ fn decode_text(ctx: &Ctx<'_>, element: &Element<'_>, endian: Endian) -> Result<V
 /// A char matrix is stored column-major; rows become lines.
 fn char_matrix_text(chars: &[char], dims: &[usize]) -> String {
     let rows = dims.first().copied().unwrap_or(1);
-    if rows <= 1 || dims.len() != 2 || rows.checked_mul(dims[1]) != Some(chars.len()) {
+    // With no column, any row count matches the empty data: without the `dims[1] == 0` check a header declaring
+    // a billion rows of nothing made a billion line breaks (found by the `mat` fuzz target).
+    if rows <= 1 || dims.len() != 2 || dims[1] == 0 || rows.checked_mul(dims[1]) != Some(chars.len()) {
         return chars.iter().collect();
     }
     let cols = dims[1];
@@ -748,5 +750,17 @@ fn read_u32(bytes: &[u8], endian: Endian) -> u32 {
     match endian {
         Endian::Little => u32::from_le_bytes(raw),
         Endian::Big => u32::from_be_bytes(raw),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::char_matrix_text;
+
+    #[test]
+    fn a_char_matrix_of_no_column_is_empty_whatever_its_row_count() {
+        assert_eq!(char_matrix_text(&[], &[1_275_133_953, 0]), "");
+        assert_eq!(char_matrix_text(&['a', 'b', 'c', 'd'], &[2, 2]), "ac\nbd");
+        assert_eq!(char_matrix_text(&['a', 'b'], &[1, 2]), "ab");
     }
 }
