@@ -222,5 +222,10 @@ async fn the_http_answer_carries_agreement_for_the_record_and_every_window() {
         let a = w["agreement"].as_f64().unwrap();
         assert!(a == 0.5 || a == 1.0, "{w}");
     }
+    // The download is the whole ensemble: the file the service writes loads back with both members.
+    let response = reqwest::Client::new().get(server.url("/v1/models/default/file")).send().await.unwrap();
+    assert_eq!(response.status(), 200);
+    let downloaded = spall::model_file::from_bytes(&response.bytes().await.unwrap()).unwrap();
+    assert_eq!(downloaded.member_count(), 2);
     server.stop().await;
 }

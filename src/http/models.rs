@@ -63,7 +63,10 @@ async fn model_file(state: AppState, id: String) -> Result<Response, ApiError> {
     // Written from the loaded model, so the file is the one answering diagnoses even if the folder changed since.
     let served = Arc::clone(&model);
     let bytes = state
-        .run_cpu(move || crate::model_file::to_bytes(&served.model.metadata, &served.model.pipeline))
+        .run_cpu(move || {
+            let m = &served.model;
+            crate::model_file::ensemble_to_bytes(&m.metadata, &m.pipeline, &m.other_members)
+        })
         .await?
         .map_err(ApiError::internal)?;
     let disposition = format!("attachment; filename=\"{id}.spall\"");
