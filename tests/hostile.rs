@@ -450,7 +450,8 @@ async fn a_shutdown_records_how_a_running_job_ended() {
     let server = TestServer::start(None, Some(TOKEN), &[]).await;
     let c = client();
     let mut spec: Value = serde_json::from_str(SMALL_SPEC).unwrap();
-    spec["samples_per_configuration"] = json!(400);
+    // Long enough that the job is still running when the server stops, on a fast machine too.
+    spec["samples_per_configuration"] = json!(20_000);
     spec["groups"][0]["healthy_samples"] = json!(0);
     spec["groups"][0]["healthy_rms_ratio"] = json!(0.0);
     let response = c.post(server.url("/v1/admin/training-sets")).bearer_auth(TOKEN).json(&json!({"spec": spec}));
@@ -597,7 +598,9 @@ async fn a_job_killed_while_simulating_is_settled_with_its_progress_and_no_parti
     let mut process = Process::start(models.path(), data.path(), &["--admin-token", TOKEN], None);
     let c = client();
     let mut spec: Value = serde_json::from_str(SMALL_SPEC).unwrap();
-    spec["samples_per_configuration"] = json!(400);
+    // Long enough (tens of seconds) that the job is still simulating when its first progress reaches the disk, on
+    // a fast machine too; it is killed as soon as that happens, so its length costs the test nothing.
+    spec["samples_per_configuration"] = json!(20_000);
     spec["groups"][0]["healthy_samples"] = json!(0);
     spec["groups"][0]["healthy_rms_ratio"] = json!(0.0);
     let base = format!("http://{}", process.addr);
