@@ -142,7 +142,7 @@ impl EnvelopeWorkspace {
     /// Analytic signal of `samples` as given; see [`analytic_signal`].
     pub fn analytic_signal(&mut self, samples: &[f64]) -> Result<Vec<Complex64>, DspError> {
         let scale = power_of_two_scale(check_finite(samples)?.max_abs);
-        self.real_part_and_hilbert(samples, 1.0 / scale, 0.0, None)?;
+        self.real_part_and_hilbert(samples, 1.0 / scale, 0.0, None, &mut |_| {})?;
         let to_output = scale / samples.len() as f64;
         Ok(samples.iter().zip(&self.real).map(|(&x, &h)| Complex64::new(x, h * to_output)).collect())
     }
@@ -151,7 +151,7 @@ impl EnvelopeWorkspace {
     pub fn envelope(&mut self, samples: &[f64]) -> Result<Vec<f64>, DspError> {
         let scale = power_of_two_scale(check_finite(samples)?.max_abs);
         let inverse_scale = 1.0 / scale;
-        self.real_part_and_hilbert(samples, inverse_scale, 0.0, None)?;
+        self.real_part_and_hilbert(samples, inverse_scale, 0.0, None, &mut |_| {})?;
         let per_n = 1.0 / samples.len() as f64;
         Ok(samples.iter().zip(&self.real).map(|(&x, &h)| magnitude(x * inverse_scale, h * per_n) * scale).collect())
     }
@@ -159,17 +159,21 @@ impl EnvelopeWorkspace {
     /// `|rfft(env - mean(env))| / n` for bins `0..=n/2`, with `env` the envelope of the mean-removed record
     /// band-passed to `bins` (all bins for `None`): the envelope spectrum's amplitude. `scan` is the record's, from
     /// [`super::record::check_record`].
+    ///
+    /// `on_transform` sees the one-sided DFT of the mean-removed record divided by a power of two (see the module
+    /// docs), before the band-pass and the Hilbert step change it.
     pub(super) fn envelope_amplitude(
         &mut self,
         samples: &[f64],
         scan: &RecordScan,
         bins: Option<RangeInclusive<usize>>,
+        on_transform: &mut dyn FnMut(&[Complex64]),
     ) -> Result<Vec<f64>, DspError> {
         let scale = power_of_two_scale(scan.max_abs);
         let inverse_scale = 1.0 / scale;
         let n = samples.len();
         let scaled_mean = scan.scaled_sum(samples, inverse_scale) / n as f64;
-        let real_part = self.real_part_and_hilbert(samples, inverse_scale, scaled_mean, bins)?;
+        let real_part = self.real_part_and_hilbert(samples, inverse_scale, scaled_mean, bins, on_transform)?;
         let (forward, _) = self.prepare(n);
         let per_n = 1.0 / n as f64;
 
@@ -197,13 +201,14 @@ impl EnvelopeWorkspace {
 
     /// Leaves `n` times the Hilbert transform of `samples * inverse_scale - offset` (band-passed to `bins` if
     /// given) in `self.real`, and, for a band-pass, `n` times the band-passed record in `self.band_real`. Says where
-    /// the real part is.
+    /// the real part is. `on_transform` sees the forward transform of `samples * inverse_scale - offset`.
     fn real_part_and_hilbert(
         &mut self,
         samples: &[f64],
         inverse_scale: f64,
         offset: f64,
         bins: Option<RangeInclusive<usize>>,
+        on_transform: &mut dyn FnMut(&[Complex64]),
     ) -> Result<RealPart, DspError> {
         let n = samples.len();
         let (forward, inverse) = self.prepare(n);
@@ -211,6 +216,7 @@ impl EnvelopeWorkspace {
             *r = x * inverse_scale - offset;
         }
         forward.process_with_scratch(&mut self.real, &mut self.spectrum, &mut self.scratch).map_err(fft_error)?;
+        on_transform(&self.spectrum);
 
         let real_part = match bins {
             None => RealPart::Input { offset },

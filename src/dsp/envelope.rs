@@ -4,6 +4,7 @@
 //! frequency for orders, eq. 58), with `env` the envelope of the mean-removed record (band-passed first when a band
 //! is selected), and its normalised amplitude is eq. 59, `(X - min X) / max X`.
 
+use num_complex::Complex64;
 use serde::{Deserialize, Serialize};
 
 use super::analytic::{with_thread_workspace, EnvelopeWorkspace};
@@ -68,13 +69,28 @@ impl EnvelopeWorkspace {
         shaft: ShaftSpeed,
         band: &BandSelection,
     ) -> Result<EnvelopeSpectrum, DspError> {
+        self.envelope_spectrum_with_transform(samples, sample_rate, shaft, band, &mut |_| {})
+    }
+
+    /// [`Self::envelope_spectrum`], handing `on_transform` the record's one-sided DFT on the way (`n / 2 + 1` bins
+    /// of the mean-removed record divided by a power of two, before any band-pass): the input of
+    /// [`super::estimate_shaft_speed_from_rfft`], so a caller that wants the record's speed and its envelope
+    /// spectrum pays for one forward transform, not two. It is not called when the record is refused first.
+    pub fn envelope_spectrum_with_transform(
+        &mut self,
+        samples: &[f64],
+        sample_rate: SampleRate,
+        shaft: ShaftSpeed,
+        band: &BandSelection,
+        on_transform: &mut dyn FnMut(&[Complex64]),
+    ) -> Result<EnvelopeSpectrum, DspError> {
         let scan = check_record(samples)?;
         let selected = band.select(samples, sample_rate)?;
         let (bins, demodulation) = match selected {
             Some(selected) => (Some(selected.bins), Some(selected.band)),
             None => (None, None),
         };
-        let amplitude = self.envelope_amplitude(samples, &scan, bins)?;
+        let amplitude = self.envelope_amplitude(samples, &scan, bins, on_transform)?;
         let (min, max) = min_max(&amplitude);
         if max == 0.0 {
             return Err(DspError::FlatEnvelope);
