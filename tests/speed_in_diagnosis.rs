@@ -199,3 +199,79 @@ fn spall_diagnose_estimates_the_speed_without_rpm() {
     let text = String::from_utf8_lossy(&out.stdout);
     assert!(text.contains("the shaft speed is required") && text.contains("not confident"), "{text}");
 }
+
+/// A record of `seconds` whose speed ramps linearly from `first_rpm` to `last_rpm` (shaft harmonics 1-12 in noise).
+fn ramped_speed(seconds: f64, first_rpm: f64, last_rpm: f64, seed: u64) -> Vec<f64> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let phases: Vec<f64> = (0..12).map(|_| rng.random_range(0.0..TAU)).collect();
+    let n = (seconds * FS_HZ) as usize;
+    let (f_first, f_last) = (first_rpm / 60.0, last_rpm / 60.0);
+    let mut x = noise(n, seed + 1).into_iter().map(|v| 0.2 * v).collect::<Vec<f64>>();
+    for (i, v) in x.iter_mut().enumerate() {
+        let t = i as f64 / FS_HZ;
+        // The shaft angle is the integral of the ramping frequency.
+        let turns = f_first * t + (f_last - f_first) * t * t / (2.0 * seconds);
+        *v += phases
+            .iter()
+            .enumerate()
+            .map(|(k, p)| (TAU * (k + 1) as f64 * turns + p).sin() / ((k + 1) as f64).sqrt())
+            .sum::<f64>();
+    }
+    x
+}
+
+/// The speed checks a diagnosis runs from its windows' transforms (records at the model's rate) give what the
+/// estimator gives on the record and its windows directly: the record's estimate, and the `speed_varies` warning
+/// or its absence, for records of one window, one window and a tail, and several windows, steady and ramping.
+#[test]
+fn shared_window_transforms_give_the_estimator_s_answers() {
+    use spall::diagnosis::{diagnose, DiagnoseOptions, SpeedInput, WarningCode};
+    use spall::dsp::{estimate_shaft_speed, estimate_speed_drift, SpeedEstimatorValidParams, SpeedPrior};
+
+    let model = spall::model_file::load(Path::new("models/default.spall")).unwrap();
+    let rate = spall::domain::SampleRate::new(FS_HZ).unwrap();
+    let [lo, hi] = model.metadata.training.shaft_speed_rpm_range.rpm();
+    let prior = SpeedPrior::from_rpm(lo, hi).unwrap().widened(spall::diagnosis::TRAINING_RANGE_WIDENING).unwrap();
+    let params = SpeedEstimatorValidParams::default();
+    let (tolerance, _) = spall::diagnosis::speed_tolerance(&model);
+    let window_s = model.metadata.training.window_s;
+    let mut varied = 0;
+    for (case, (seconds, last_rpm)) in
+        [(1.0, 1750.0), (1.5, 1750.0), (2.0, 1750.0), (5.0, 1750.0), (5.0, 1850.0), (8.0, 1650.0)]
+            .into_iter()
+            .enumerate()
+    {
+        let record = ramped_speed(seconds, 1750.0, last_rpm, 40 + case as u64);
+        let shaft = spall::domain::ShaftSpeed::from_rpm(1750.0).unwrap();
+        let answer = diagnose(&model, &record, rate, shaft, DiagnoseOptions::default()).unwrap();
+        let reference = estimate_shaft_speed(&record, rate, prior, &params).unwrap();
+        let estimate_rpm = answer.speed.estimate_rpm.unwrap();
+        assert!(
+            (estimate_rpm - reference.speed.rpm()).abs() < 1e-6,
+            "{seconds} s: {estimate_rpm} rpm from the windows, {} from the record",
+            reference.speed.rpm()
+        );
+        assert_eq!(answer.speed.confidence.map(|c| (c * 1e6).round()), Some((reference.confidence * 1e6).round()));
+        let drift = estimate_speed_drift(&record, rate, prior, &params, window_s).unwrap();
+        let expected = drift.as_ref().is_some_and(|d| d.varies(tolerance));
+        let warned = answer.warnings.iter().find(|w| w.code == WarningCode::SpeedVaries);
+        assert_eq!(warned.is_some(), expected, "{seconds} s to {last_rpm} rpm: {:?} vs {drift:?}", answer.warnings);
+        if let (Some(warning), Some(drift)) = (warned, drift) {
+            let percent = format!("drifts by {:.2} %", drift.drift_fraction.unwrap() * 100.0);
+            assert!(warning.message.contains(&percent), "{} lacks {percent}", warning.message);
+            varied += 1;
+        }
+        // The withheld speed takes the same path for the windows.
+        let withheld = spall::diagnosis::diagnose_with_speed(
+            &model,
+            &record,
+            rate,
+            SpeedInput::default(),
+            DiagnoseOptions::default(),
+        )
+        .unwrap();
+        let varies = withheld.warnings.iter().any(|w| w.code == WarningCode::SpeedVaries);
+        assert_eq!(varies, expected, "{seconds} s, speed withheld: {:?}", withheld.warnings);
+    }
+    assert_eq!(varied, 2, "the two strong ramps vary, the rest do not");
+}

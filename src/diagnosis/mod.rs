@@ -12,9 +12,10 @@
 //! 0. `prepare::clean`, before anything reads the record: the acquisition's glitches
 //!    ([`crate::dsp::find_glitches`]): isolated spikes removed (`spikes_removed`), clipping (`clipping`) and dropouts
 //!    found, a record mostly glitch refused ([`DiagnosisError::MostlyGlitch`]); every step below sees the cleaned
-//!    samples. Then `speed`: the shaft speed stated (checked against the one the record's spectrum shows: `speed_mismatch`,
-//!    `speed_varies`) or, when none is, estimated within the model's training range widened by 10 % (or the
-//!    caller's range) and used when confident;
+//!    samples. Then `speed`: the shaft speed stated or, when none is, estimated within the model's training range
+//!    widened by 10 % (or the caller's range) and used when confident. Its checks against the record's spectrum
+//!    (`speed_mismatch`, `speed_varies`) run after step 3, from the windows' own transforms when the record is at
+//!    the model's rate;
 //! 1. `prepare`: the record brought to the model's rate;
 //! 2. `plan`: the window length, the checks that the model's features fit the record, the windows; those that
 //!    overlap a dropout left out (`dropout`; [`DiagnosisError::DropoutInEveryWindow`] when none is left);
@@ -140,26 +141,20 @@ pub fn diagnose_with_speed(
     let window_s = plan::window_length(model, options.window_s)?;
     let clean = prepare::clean(samples, sample_rate)?;
     let samples = clean.samples.as_slice();
-    let speed = speed::resolve_speed(model, samples, sample_rate, speed, window_s)?;
+    let speed = speed::start(model, samples, sample_rate, speed)?;
     let shaft = speed.shaft;
     let record = prepare::prepare(model, samples, sample_rate, clean.warnings.clone())?;
     let mut plan = plan::plan_windows(model, &record, shaft, window_s)?;
     let (ranges, dropout_warning) =
         prepare::windows_clear_of_dropouts(&clean, std::mem::take(&mut plan.ranges), record.sample_rate, window_s)?;
     plan.ranges = ranges;
-
-    let mut analyser =
-        window::WindowAnalyser::new(model, &record.samples, record.sample_rate, shaft, window_s, plan.needed_order);
     if let Some(EvidenceScope::Window(index)) = options.evidence {
         if index >= plan.ranges.len() {
             return Err(DiagnosisError::NoSuchWindow { index, windows: plan.ranges.len() });
         }
     }
-    let mut aggregate = aggregate::RecordAggregate::new(model, plan.ranges.len(), options.evidence);
-    for (index, range) in plan.ranges.iter().enumerate() {
-        aggregate.add(analyser.analyse(index, range.clone())?);
-    }
-    let mut answer = aggregate.finish(shaft, plan.needed_order);
+    let (mut answer, window_speeds) = analyse_windows(model, &record, shaft, &plan, options.evidence, speed.search())?;
+    let speed = speed.finish(model, samples, sample_rate, window_s, window_speeds);
     let judged = verdict::judge(
         model,
         &record.samples,
@@ -207,4 +202,30 @@ pub fn diagnose_with_speed(
         evidence: answer.evidence,
         severity,
     })
+}
+
+/// Every planned window through the model, gathered into the record's answer. When the windows are the record's
+/// own at its acquired rate, each one's shaft speed is estimated on the way from its envelope spectrum's transform
+/// and handed back for the speed checks (`speed::WindowSpeeds`), which then transform nothing again.
+fn analyse_windows(
+    model: &ModelFile,
+    record: &prepare::PreparedRecord<'_>,
+    shaft: ShaftSpeed,
+    plan: &plan::WindowPlan,
+    evidence: Option<EvidenceScope>,
+    search: &speed::SpeedSearch,
+) -> Result<(aggregate::RecordAnswer, Option<speed::WindowSpeeds>), DiagnosisError> {
+    let (samples, rate) = (&record.samples, record.sample_rate);
+    let mut analyser = window::WindowAnalyser::new(model, samples, rate, shaft, plan.window_s, plan.needed_order);
+    let shared = record.at_acquired_rate();
+    if shared {
+        analyser = analyser.estimating_speed(search);
+    }
+    let mut aggregate = aggregate::RecordAggregate::new(model, plan.ranges.len(), evidence);
+    for (index, range) in plan.ranges.iter().enumerate() {
+        aggregate.add(analyser.analyse(index, range.clone())?);
+    }
+    let whole_record = matches!(plan.ranges.as_slice(), [only] if *only == (0..samples.len()));
+    let speeds = shared.then(|| speed::WindowSpeeds { windows: analyser.into_speeds(), whole_record });
+    Ok((aggregate.finish(shaft, plan.needed_order), speeds))
 }

@@ -155,6 +155,11 @@ impl PreparedRecord<'_> {
     pub(super) fn duration_s(&self) -> f64 {
         self.samples.len() as f64 / self.sample_rate.hz()
     }
+
+    /// Whether the samples analysed are the (cleaned) record as acquired, not resampled.
+    pub(super) fn at_acquired_rate(&self) -> bool {
+        matches!(self.samples, Cow::Borrowed(_))
+    }
 }
 
 /// Check the acquisition and bring the record to the model's rate.

@@ -1,13 +1,23 @@
 //! Step 0, the shaft speed: the caller's (or the file's) when given, checked against the speed read from the
 //! record's own spectrum ([`crate::dsp::estimate_shaft_speed`]); the estimate itself when none is given and it is
-//! confident. One estimate per record on the record as acquired; the drift check reuses the model's windows.
+//! confident. One estimate per record on the record as acquired, and one per window for the drift check.
+//!
+//! [`start`] decides the speed before the windows are cut; [`SpeedStart::finish`] runs the checks after they are
+//! analysed. Between the two, a diagnosis whose windows are the record's own at its acquired rate estimates each
+//! window's speed from the forward transform its envelope spectrum computes anyway ([`WindowSpeeds`]): the drift
+//! check then costs only the searches, and for a record of one window (the common 1 s request) the record's
+//! estimate is that window's.
 
+use num_complex::Complex64;
 use serde::Serialize;
 
 use super::error::{DiagnosisError, SpeedUnknown};
 use super::warning::{Warning, WarningCode};
 use crate::domain::{SampleRate, ShaftSpeed};
-use crate::dsp::{estimate_shaft_speed, estimate_speed_drift, SpeedEstimate, SpeedEstimatorValidParams, SpeedPrior};
+use crate::dsp::{
+    estimate_shaft_speed, estimate_shaft_speed_from_rfft, estimate_speed_drift, SpeedDrift, SpeedError, SpeedEstimate,
+    SpeedEstimatorValidParams, SpeedPrior, WindowSpeed,
+};
 use crate::features::EncoderValidParams;
 use crate::model_file::ModelFile;
 
@@ -64,9 +74,8 @@ pub struct SpeedReading {
     pub confidence: Option<f64>,
 }
 
-/// The speed to diagnose at, its reading, and the warnings about it.
+/// The reading of the speed diagnosed at, and the warnings about it.
 pub(super) struct ResolvedSpeed {
-    pub(super) shaft: ShaftSpeed,
     pub(super) reading: SpeedReading,
     pub(super) warnings: Vec<Warning>,
 }
@@ -93,35 +102,110 @@ fn search_range(model: &ModelFile, range: Option<SpeedPrior>) -> Result<SpeedPri
     prior.and_then(|p| p.widened(TRAINING_RANGE_WIDENING)).map_err(|source| DiagnosisError::SpeedRange { source })
 }
 
-/// Decide the speed of `samples` (the record as acquired) from `input`. See the module docs.
-pub(super) fn resolve_speed(
+/// How a record's speed is searched: the range and the estimator's settings, for the whole record and each window.
+#[derive(Debug, Clone)]
+pub(super) struct SpeedSearch {
+    prior: SpeedPrior,
+    params: SpeedEstimatorValidParams,
+}
+
+impl SpeedSearch {
+    /// The estimate of a stretch of `samples` samples from its one-sided DFT `rfft`.
+    pub(super) fn estimate_from_rfft(
+        &self,
+        rfft: &[Complex64],
+        samples: usize,
+        sample_rate: SampleRate,
+    ) -> Result<SpeedEstimate, SpeedError> {
+        estimate_shaft_speed_from_rfft(rfft, samples, sample_rate, self.prior, &self.params)
+    }
+}
+
+/// The speed estimates of the diagnosed windows, made from the transforms their envelope spectra computed
+/// ([`SpeedSearch::estimate_from_rfft`]). The diagnosis hands them over when its windows are the record's own windows at
+/// its acquired rate, cut as [`crate::dsp::estimate_speed_drift`] cuts them (whole windows from the start; those
+/// a dropout overlaps are left out of both); otherwise the checks transform the record themselves.
+#[derive(Debug, Default)]
+pub(super) struct WindowSpeeds {
+    /// Each window's start and estimate; `None` for a window that cannot be searched.
+    pub(super) windows: Vec<(f64, Option<SpeedEstimate>)>,
+    /// Whether the one window is the whole record, so that its estimate is the record's.
+    pub(super) whole_record: bool,
+}
+
+/// The speed decided before the windows are analysed, and the checks left for after.
+pub(super) struct SpeedStart {
+    pub(super) shaft: ShaftSpeed,
+    source: SpeedSource,
+    search: SpeedSearch,
+    /// The record's estimate, made first when the speed is estimated. For a stated speed it is made after the
+    /// windows, which may have computed its transform already (a record of one window).
+    estimate: Option<SpeedEstimate>,
+}
+
+/// Decide the speed of `samples` (the record as acquired) from `input`: the stated one, else the record's estimate
+/// when it is confident. See the module docs.
+pub(super) fn start(
     model: &ModelFile,
     samples: &[f64],
     sample_rate: SampleRate,
     input: SpeedInput,
-    window_s: f64,
-) -> Result<ResolvedSpeed, DiagnosisError> {
-    let prior = search_range(model, input.range)?;
-    let params = SpeedEstimatorValidParams::default();
-    let estimate = estimate_shaft_speed(samples, sample_rate, prior, &params);
-    let Some((shaft, source)) = input.stated else {
-        let estimate = estimate
-            .map_err(|source| DiagnosisError::SpeedRequired { reason: SpeedUnknown::Unsearchable { source } })?;
-        if !estimate.confident {
-            let [low_rpm, high_rpm]: [f64; 2] = prior.into();
-            let reason = SpeedUnknown::NotConfident { low_rpm, high_rpm, confidence: estimate.confidence };
-            return Err(DiagnosisError::SpeedRequired { reason });
+) -> Result<SpeedStart, DiagnosisError> {
+    let search = SpeedSearch { prior: search_range(model, input.range)?, params: SpeedEstimatorValidParams::default() };
+    if let Some((shaft, source)) = input.stated {
+        return Ok(SpeedStart { shaft, source, search, estimate: None });
+    }
+    let estimate = estimate_shaft_speed(samples, sample_rate, search.prior, &search.params)
+        .map_err(|source| DiagnosisError::SpeedRequired { reason: SpeedUnknown::Unsearchable { source } })?;
+    if !estimate.confident {
+        let [low_rpm, high_rpm]: [f64; 2] = search.prior.into();
+        let reason = SpeedUnknown::NotConfident { low_rpm, high_rpm, confidence: estimate.confidence };
+        return Err(DiagnosisError::SpeedRequired { reason });
+    }
+    Ok(SpeedStart { shaft: estimate.speed, source: SpeedSource::Estimated, search, estimate: Some(estimate) })
+}
+
+impl SpeedStart {
+    /// How the diagnosis' windows are searched when it hands their estimates back to [`Self::finish`].
+    pub(super) fn search(&self) -> &SpeedSearch {
+        &self.search
+    }
+
+    /// The reading and its warnings: `speed_mismatch` for a stated speed the record's estimate contradicts,
+    /// `speed_varies` for a record whose windows' speeds drift. `windows` are the diagnosed windows' estimates when
+    /// they are the drift check's windows (see [`WindowSpeeds`]).
+    pub(super) fn finish(
+        self,
+        model: &ModelFile,
+        samples: &[f64],
+        sample_rate: SampleRate,
+        window_s: f64,
+        windows: Option<WindowSpeeds>,
+    ) -> ResolvedSpeed {
+        let SpeedStart { shaft, source, search, estimate } = self;
+        let estimate = estimate.or_else(|| match &windows {
+            Some(w) if w.whole_record => w.windows.first().and_then(|(_, e)| *e),
+            _ => estimate_shaft_speed(samples, sample_rate, search.prior, &search.params).ok(),
+        });
+        let mut warnings: Vec<Warning> = Vec::new();
+        if source != SpeedSource::Estimated {
+            warnings.extend(estimate.as_ref().and_then(|e| mismatch_warning(model, shaft, e)));
         }
-        let shaft = estimate.speed;
-        let warnings = drift_warning(model, samples, sample_rate, prior, &params, window_s).into_iter().collect();
-        let reading = reading(shaft, SpeedSource::Estimated, Some(&estimate));
-        return Ok(ResolvedSpeed { shaft, reading, warnings });
-    };
-    let estimate = estimate.ok();
-    let mut warnings: Vec<Warning> =
-        estimate.as_ref().and_then(|e| mismatch_warning(model, shaft, e)).into_iter().collect();
-    warnings.extend(drift_warning(model, samples, sample_rate, prior, &params, window_s));
-    Ok(ResolvedSpeed { shaft, reading: reading(shaft, source, estimate.as_ref()), warnings })
+        let drift = match windows {
+            Some(w) => shared_drift(window_s, w),
+            None => estimate_speed_drift(samples, sample_rate, search.prior, &search.params, window_s).ok().flatten(),
+        };
+        warnings.extend(drift.and_then(|d| drift_warning(model, &d)));
+        ResolvedSpeed { reading: reading(shaft, source, estimate.as_ref()), warnings }
+    }
+}
+
+/// The drift over the diagnosed windows; none when one of them cannot be searched (as
+/// [`crate::dsp::estimate_speed_drift`] has none).
+fn shared_drift(window_s: f64, windows: WindowSpeeds) -> Option<SpeedDrift> {
+    let speeds: Option<Vec<WindowSpeed>> =
+        windows.windows.iter().map(|(start_s, e)| e.as_ref().map(|e| WindowSpeed::of(*start_s, e))).collect();
+    SpeedDrift::from_windows(window_s, speeds?)
 }
 
 fn reading(shaft: ShaftSpeed, source: SpeedSource, estimate: Option<&SpeedEstimate>) -> SpeedReading {
@@ -155,15 +239,7 @@ fn mismatch_warning(model: &ModelFile, stated: ShaftSpeed, estimate: &SpeedEstim
 
 /// `speed_varies` when the speed over the record's windows drifts by more than the model's features absorb. A record
 /// of fewer than two windows, or one whose windows cannot be searched, has no drift to report.
-fn drift_warning(
-    model: &ModelFile,
-    samples: &[f64],
-    sample_rate: SampleRate,
-    prior: SpeedPrior,
-    params: &SpeedEstimatorValidParams,
-    window_s: f64,
-) -> Option<Warning> {
-    let drift = estimate_speed_drift(samples, sample_rate, prior, params, window_s).ok().flatten()?;
+fn drift_warning(model: &ModelFile, drift: &SpeedDrift) -> Option<Warning> {
     let (tolerance, figure) = speed_tolerance(model);
     let fraction = drift.drift_fraction?;
     drift.varies(tolerance).then(|| {
