@@ -3,17 +3,20 @@
 //! (`models/default.spall`), single-threaded. Run with `cargo bench --bench speed`.
 //!
 //! The goal figure (issue 14: under 10 %) is the **speed work of a diagnosis at a stated speed over the time of that
-//! diagnosis**. A diagnosis at a stated speed runs the whole-record estimate (for `speed_mismatch`) and, when the
-//! record holds two of the model's windows or more, one estimate per window (`estimate_speed_drift`, for
-//! `speed_varies`); `diagnosis::speed::resolve_speed` does nothing else that costs time. So:
-//! - 1 s record (one 1 s window, no drift check): `speed_1s_12k/estimate_shaft_speed` over
+//! diagnosis**. A diagnosis at a stated speed checks it against the record's estimate (for `speed_mismatch`) and,
+//! when the record holds two of the model's windows or more, estimates each window (for `speed_varies`). For a
+//! record at the model's rate each window's estimate starts from the forward transform the window's envelope
+//! spectrum computes (`diagnosis::speed::WindowSpeeds`), so what the speed adds is one search per window, plus the
+//! whole-record estimate when the record is more than one window. So:
+//! - 1 s record (one 1 s window, which is the record): `speed_1s_12k/estimate_from_rfft` over
 //!   `speed_1s_12k/diagnose_default_model`;
-//! - 10 s record (ten windows): `speed_10s_12k/estimate_shaft_speed` plus `speed_10s_12k/estimate_speed_drift`, over
-//!   `speed_10s_12k/diagnose_default_model`.
+//! - 10 s record (ten windows): `speed_10s_12k/estimate_shaft_speed` plus
+//!   `speed_10s_12k/drift_from_window_transforms`, over `speed_10s_12k/diagnose_default_model`.
 //!
 //! The diagnoses include their speed work, so the ratio is the share of the diagnosis' time it takes. Beside them:
-//! `estimate_from_rfft`, the search alone from the record's transform (what the estimate would cost a caller that
-//! shares the transform it computes anyway), and `diagnose_speed_withheld`, a diagnosis whose speed is the estimate.
+//! `estimate_shaft_speed` at 1 s, the estimate with its own transform (what a record at another rate than the
+//! model's pays, whose windows are resampled); `estimate_speed_drift` at 10 s, the drift check with a transform per
+//! window; `diagnose_speed_withheld`, a diagnosis whose speed is the estimate (made first, on the record).
 //! On a machine other jobs share, compare figures from one run: they move together with the machine's load.
 
 use std::f64::consts::TAU;
@@ -92,6 +95,25 @@ fn benches(c: &mut Criterion) {
     });
     group.bench_function("estimate_speed_drift", |b| {
         b.iter(|| estimate_speed_drift(black_box(&long), rate, prior, &params, window_s).unwrap().unwrap())
+    });
+    // The drift check inside a diagnosis: one search per window from the transform the window's envelope spectrum
+    // computed (the record is at the model's rate).
+    let window = (window_s * FS_HZ).round() as usize;
+    let window_transforms: Vec<_> = long
+        .chunks_exact(window)
+        .map(|chunk| {
+            let plan = FftPlanCache::global().real_forward(window);
+            let mut rfft = plan.make_output_vec();
+            plan.process(&mut chunk.to_vec(), &mut rfft).unwrap();
+            rfft
+        })
+        .collect();
+    group.bench_function("drift_from_window_transforms", |b| {
+        b.iter(|| {
+            for rfft in &window_transforms {
+                black_box(estimate_shaft_speed_from_rfft(black_box(rfft), window, rate, prior, &params).unwrap());
+            }
+        })
     });
     group.bench_function("diagnose_default_model", |b| {
         b.iter(|| diagnose(&model, black_box(&long), rate, shaft, options).unwrap())
