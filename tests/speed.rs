@@ -285,6 +285,44 @@ fn an_envelope_spectrum_s_transform_gives_the_same_estimate() {
     }
 }
 
+/// The transform an envelope spectrum hands over on its way (`EnvelopeWorkspace::envelope_spectrum_with_transform`:
+/// the mean-removed record divided by a power of two, before any band-pass) gives the estimate the record gives,
+/// over many lengths and offsets, whole band and band-passed, and the envelope spectrum is the one computed without
+/// the hook.
+#[test]
+fn the_transform_an_envelope_spectrum_hands_over_gives_the_record_s_estimate() {
+    use spall::dsp::{BandSelection, EnvelopeWorkspace};
+    let params = SpeedEstimatorValidParams::default();
+    let mut workspace = EnvelopeWorkspace::new();
+    let mut rng = ChaCha8Rng::seed_from_u64(1200);
+    let bands = [BandSelection::WholeBand, BandSelection::BandPass { low_hz: 2000.0, high_hz: 5000.0 }];
+    for case in 0..12 {
+        let n = rng.random_range(9_000..30_000);
+        let f0 = speed_in_prior(&mut rng);
+        let offset = rng.random_range(-5.0..5.0);
+        let gain = 10f64.powi(rng.random_range(-6..6));
+        let x: Vec<f64> = record(&shaft_tones(f0, 1..=15, &mut rng), n, FS_HZ, 1.0, &mut rng)
+            .into_iter()
+            .map(|v| gain * (v + offset))
+            .collect();
+        let shaft = ShaftSpeed::from_hz(f0).unwrap();
+        let band = &bands[case % 2];
+        let mut handed = None;
+        let spectrum = workspace
+            .envelope_spectrum_with_transform(&x, rate(), shaft, band, &mut |rfft| {
+                handed = Some(estimate_shaft_speed_from_rfft(rfft, n, rate(), cwru_prior(), &params).unwrap());
+            })
+            .unwrap();
+        assert_eq!(spectrum, spall::dsp::envelope_spectrum(&x, rate(), shaft, band).unwrap(), "case {case}");
+        let handed = handed.expect("the hook ran");
+        let direct = estimate_shaft_speed(&x, rate(), cwru_prior(), &params).unwrap();
+        let off = (handed.speed.hz() - direct.speed.hz()).abs() / direct.speed.hz();
+        assert!(off < 1e-9, "case {case}, n = {n}: {} Hz against {} Hz", handed.speed.hz(), direct.speed.hz());
+        assert!((handed.confidence - direct.confidence).abs() < 1e-9, "case {case}: {handed:?} {direct:?}");
+        assert_eq!(handed.confident, direct.confident, "case {case}");
+    }
+}
+
 #[test]
 fn drift_sees_a_ramp_and_not_a_steady_speed() {
     let params = SpeedEstimatorValidParams::default();
