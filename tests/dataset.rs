@@ -435,3 +435,65 @@ fn a_spec_takes_every_bearing_form_and_old_specs_still_load() {
         assert!(err.contains("bearing") && err.contains(says), "{form}: {err}");
     }
 }
+
+/// A healthy source's isolated spikes are bridged before it is mixed or used as the healthy class (no output record
+/// carries them), and a source with a dropout is refused with the field, the count and where the first one is.
+#[test]
+fn healthy_sources_are_cleaned_of_spikes_and_refused_with_a_dropout() {
+    let source = &small_spec().healthy[0];
+    let opts = spall::formats::ReadOptions { channel: source.channel.clone(), ..Default::default() };
+    let clean = spall::formats::read_recording(&source.file, &opts).unwrap().samples;
+    let rms = (clean.iter().map(|x| x * x).sum::<f64>() / clean.len() as f64).sqrt();
+    let dir = tempfile::tempdir().unwrap();
+    let spec_for = |samples: &[f64], name: &str| {
+        let file = dir.path().join(name);
+        spall::formats::npy::write_npy(&file, samples, spall::formats::npy::NpyDtype::F64).unwrap();
+        let text = SMALL_SPEC
+            .replacen(
+                "file = \"tests/fixtures/cwru/normal_0_97.mat\"",
+                &format!("file = {:?}", file.display().to_string()),
+                1,
+            )
+            .replacen("channel = \"X097_DE_time\"\n", "", 1);
+        checked(&text)
+    };
+
+    let mut spiked = clean.clone();
+    for k in 0..5 {
+        spiked[10_000 + k * 17_000] = 1e6 * rms;
+    }
+    let out = tempfile::tempdir().unwrap();
+    generate(
+        &spec_for(&spiked, "spiked.npy"),
+        &options(out.path(), Shard::WHOLE),
+        &no_progress,
+        &AtomicBool::new(false),
+    )
+    .unwrap();
+    let manifest = Manifest::load(&out.path().join("manifest.csv")).unwrap();
+    let limits = spall::formats::ReadLimits::default();
+    for entry in &manifest.entries {
+        let record = manifest.load_recording(entry, &limits).unwrap();
+        let peak = record.samples.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+        assert!(peak < 1e3 * rms, "{}: a peak of {peak} (healthy RMS {rms})", entry.file);
+    }
+
+    let mut dropped = clean.clone();
+    let (at, len) = (48_000, 480);
+    dropped[at..at + len].iter_mut().for_each(|x| *x = 0.25);
+    let err = generate(
+        &spec_for(&dropped, "dropped.npy"),
+        &options(tempfile::tempdir().unwrap().path(), Shard::WHOLE),
+        &no_progress,
+        &AtomicBool::new(false),
+    )
+    .unwrap_err();
+    match &err {
+        DatasetError::HealthyDropout { index: 0, dropouts: 1, first_start_s, first_len_s, .. } => {
+            assert!((first_start_s - 1.0).abs() < 1e-3 && (first_len_s - 0.01).abs() < 1e-3, "{err}");
+        }
+        other => panic!("expected a dropout refusal, got {other}"),
+    }
+    let message = err.to_string();
+    assert!(message.contains("healthy[0].file") && message.contains("healthy[0].start_s"), "{message}");
+}

@@ -130,17 +130,9 @@ fn read_one(index: usize, source: &HealthyRecording, min_training_s: f64) -> Res
 /// one value is no healthy vibration, and the windows cut from it are not checked one by one).
 fn without_glitches(samples: Vec<f64>, rate: SampleRate) -> Result<Vec<f64>, String> {
     let report = find_glitches(&samples, rate, &GlitchValidParams::default()).map_err(|e| e.to_string())?;
-    if let Some(first) = report.dropouts.first() {
-        return Err(format!(
-            "the part used has {} dropout{} (runs of one repeated value: a lost connection or a stuck converter), the \
-             first {:.4} s long at {:.4} s into it; leave them out with start_s and end_s",
-            report.dropouts.len(),
-            if report.dropouts.len() == 1 { "" } else { "s" },
-            first.len as f64 / rate.hz(),
-            first.start as f64 / rate.hz()
-        ));
-    }
-    Ok(report.cleaned)
+    report
+        .into_cleaned_without_dropouts()
+        .map_err(|found| format!("the part used has {}; leave them out with start_s and end_s", found.describe(rate)))
 }
 
 /// Samples of a part of `len` samples that go to training: `1 - VALIDATION_FRACTION` of it, but at least

@@ -1,5 +1,6 @@
-//! The real healthy recordings of a spec: read once, resampled to the spec's rate, cut into one slice per group so
-//! that no real sample is shared between groups.
+//! The real healthy recordings of a spec: read once, cleaned of isolated spikes (a recording with a dropout is
+//! refused), resampled to the spec's rate, cut into one slice per group so that no real sample is shared between
+//! groups.
 
 use std::path::{Path, PathBuf};
 
@@ -8,6 +9,7 @@ use rand_chacha::ChaCha8Rng;
 
 use super::{DatasetError, DatasetValidSpec, HealthySource};
 use crate::domain::SampleRate;
+use crate::dsp::{find_glitches, GlitchValidParams};
 use crate::formats::{read_recording, ReadOptions, Recording};
 
 /// A healthy source read once, at the spec's rate, cut into one slice per group.
@@ -64,11 +66,11 @@ fn load_one(
     };
     let range = source.range(index, recording.samples.len(), source_rate)?;
     let offset_s = range.start as f64 / source_rate.hz();
-    let part = &recording.samples[range];
+    let part = without_glitches(&recording.samples[range], source_rate, index, &path)?;
     let samples = if source_rate == rate {
-        part.to_vec()
+        part
     } else {
-        crate::dsp::resample(part, source_rate, rate).map_err(|e| {
+        crate::dsp::resample(&part, source_rate, rate).map_err(|e| {
             DatasetError::field(
                 &format!("healthy[{index}].file"),
                 "a record that can be resampled to the spec's sample rate",
@@ -89,6 +91,23 @@ fn load_one(
     }
     let slices = (0..groups).map(|g| g * slice_len..(g + 1) * slice_len).collect();
     Ok(HealthyPool { named: source.file.clone(), rpm: source.rpm, offset_s, rate, samples, slices })
+}
+
+/// The part used at its own rate, its isolated spikes bridged as a diagnosis bridges them
+/// ([`crate::dsp::find_glitches`]), so that neither the healthy class nor the mixed fault records carry an
+/// acquisition's glitches; a part with a dropout is refused (see
+/// [`crate::dsp::GlitchReport::into_cleaned_without_dropouts`]).
+fn without_glitches(part: &[f64], rate: SampleRate, index: usize, path: &Path) -> Result<Vec<f64>, DatasetError> {
+    let report = find_glitches(part, rate, &GlitchValidParams::default()).map_err(|e| {
+        DatasetError::field(&format!("healthy[{index}].file"), "a finite recording", format!("{}: {e}", path.display()))
+    })?;
+    report.into_cleaned_without_dropouts().map_err(|found| DatasetError::HealthyDropout {
+        index,
+        path: path.to_path_buf(),
+        dropouts: found.count,
+        first_start_s: found.first.start as f64 / rate.hz(),
+        first_len_s: found.first.len as f64 / rate.hz(),
+    })
 }
 
 fn read_source(path: &Path, index: usize, source: &HealthySource) -> Result<Recording, DatasetError> {

@@ -55,6 +55,13 @@ pub enum DatasetError {
     Io { path: PathBuf, source: std::io::Error },
     #[error("healthy[{index}].file {path}: {source}")]
     Healthy { index: usize, path: PathBuf, source: Box<FormatError> },
+    #[error(
+        "healthy[{index}].file {path}: the part used has {dropouts} dropout(s) (runs of one repeated value: a lost \
+         connection or a stuck converter), the first {first_len_s:.4} s long at {first_start_s:.4} s into it; a \
+         healthy recording must have none: leave them out with healthy[{index}].start_s and end_s, or use another \
+         recording"
+    )]
+    HealthyDropout { index: usize, path: PathBuf, dropouts: usize, first_start_s: f64, first_len_s: f64 },
     #[error("healthy[{index}].file {path} carries no sample rate; give healthy[{index}].sample_rate_hz")]
     HealthyRate { index: usize, path: PathBuf },
     #[error(

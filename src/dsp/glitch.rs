@@ -232,6 +232,37 @@ impl GlitchReport {
     pub fn largest_spike_sigmas(&self) -> f64 {
         self.spikes.iter().map(|s| s.sigmas).fold(0.0, f64::max)
     }
+
+    /// The record with its spikes bridged, unless it has a dropout: what a recording that is to be learnt from as
+    /// healthy may be used as (commissioning, a training set's healthy sources). A run of one value is no healthy
+    /// vibration, and the records cut from such a recording are not checked one by one, so it is refused whole.
+    pub fn into_cleaned_without_dropouts(self) -> Result<Vec<f64>, DropoutsFound> {
+        match self.dropouts.first() {
+            Some(&first) => Err(DropoutsFound { count: self.dropouts.len(), first }),
+            None => Ok(self.cleaned),
+        }
+    }
+}
+
+/// A recording's dropouts, for a refusal that names them (see [`GlitchReport::into_cleaned_without_dropouts`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DropoutsFound {
+    pub count: usize,
+    pub first: Dropout,
+}
+
+impl DropoutsFound {
+    /// `"N dropout(s) (...), the first L s long at T s into it"`, at the recording's rate.
+    pub fn describe(&self, sample_rate: SampleRate) -> String {
+        format!(
+            "{} dropout{} (runs of one repeated value: a lost connection or a stuck converter), the first {:.4} s long \
+             at {:.4} s into it",
+            self.count,
+            if self.count == 1 { "" } else { "s" },
+            self.first.len as f64 / sample_rate.hz(),
+            self.first.start as f64 / sample_rate.hz()
+        )
+    }
 }
 
 /// Median of `values` (reordered); NaN for none.

@@ -51,8 +51,8 @@ pub use band::{BandSelection, DemodulationBand};
 pub use envelope::{envelope_spectrum, EnvelopeSpectrum};
 pub use error::DspError;
 pub use glitch::{
-    find_glitches, robust_scale, Clipped, Dropout, GlitchError, GlitchParams, GlitchReport, GlitchValidParams,
-    RobustScale, Spike, MAD_TO_SIGMA,
+    find_glitches, robust_scale, Clipped, Dropout, DropoutsFound, GlitchError, GlitchParams, GlitchReport,
+    GlitchValidParams, RobustScale, Spike, MAD_TO_SIGMA,
 };
 pub use kurtogram::{
     fast_kurtogram, Kurtogram, KurtogramBand, KurtogramLevel, KurtogramParams, KurtogramPeak, KurtogramValidParams,
