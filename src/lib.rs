@@ -13,7 +13,7 @@
 //!   4  machine
 //!   3  features, simulation, severity, baseline
 //!   2  dsp, formats
-//!   1  bearing, persist ──► domain (newtypes parsed at the boundary)
+//!   1  bearing, persist ──► domain (newtypes parsed at the boundary); error_text
 //! ```
 //!
 //! Numerical modules are pure and synchronous; only [`http`], [`jobs`], [`model_store`] and [`machine_store`] touch
@@ -43,6 +43,7 @@
 //!   report; one entry point for `spall commission` and the service's commission job.
 //! - [`persist`]: the one atomic file writer (temporary file, fsync, rename, fsync of the folder), timestamps, and
 //!   the clean-up of a killed writer's leftovers; a leaf used by `model_file`, `dataset`, `model_store` and `jobs`.
+//! - [`error_text`]: one line for an error and its causes, each said once (the CLI, the binary, job records).
 //! - [`plot`]: SVG pictures of the evidence: the envelope spectrum in orders with the bearing's lines marked and
 //!   labelled, the confusion matrix.
 //! - [`severity`]: velocity r.m.s. in 10-1000 Hz by frequency-domain integration, peak and r.m.s. acceleration,
@@ -69,6 +70,7 @@ pub mod dataset;
 pub mod diagnosis;
 pub mod domain;
 pub mod dsp;
+pub mod error_text;
 pub mod features;
 pub mod formats;
 pub mod http;

@@ -23,7 +23,7 @@ fn main() -> ExitCode {
     match outcome {
         Ok(()) => ExitCode::SUCCESS,
         Err(err) => {
-            eprintln!("spall: error: {err:#}");
+            eprintln!("spall: error: {}", spall::error_text::one_line(err.as_ref()));
             ExitCode::FAILURE
         }
     }

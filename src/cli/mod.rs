@@ -450,7 +450,8 @@ fn diagnose_files(args: &DiagnoseArgs, out: &mut dyn Write) -> anyhow::Result<()
             match outcome {
                 Ok(d) => FileDiagnosis { file: path.display().to_string(), diagnosis: Some(d), error: None },
                 Err(e) => {
-                    FileDiagnosis { file: path.display().to_string(), diagnosis: None, error: Some(format!("{e:#}")) }
+                    let error = Some(crate::error_text::one_line(e.as_ref()));
+                    FileDiagnosis { file: path.display().to_string(), diagnosis: None, error }
                 }
             }
         })

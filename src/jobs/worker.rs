@@ -96,7 +96,7 @@ fn run_job(shared: &Arc<Shared>, job: Taken) {
             (Err(_), None) if job.cancel.load(Ordering::Relaxed) => record.state = JobState::Cancelled,
             (Err(err), None) => {
                 record.state = JobState::Failed;
-                record.error = Some(shared.relative_paths(&format!("{err:#}")));
+                record.error = Some(shared.relative_paths(&crate::error_text::one_line(err.as_ref())));
             }
         }
         tracing::info!(job = %job.id, state = record.state.as_str(), "job finished");
