@@ -512,7 +512,8 @@ paths:
               additionalProperties: false
               properties:
                 seed: { type: integer, minimum: 0 }
-                calls: { type: integer, minimum: 1, maximum: 200, description: Bayesian-optimisation calls (default 20). }
+                calls: { type: integer, minimum: 1, maximum: 200, description: Bayesian-optimisation calls of each member (default 20). }
+                members: { type: integer, minimum: 1, maximum: 16, description: 'Members of the model, one per draw of the simulated set, each searched and fitted on its own draw (default 3).' }
                 threads: { type: integer, minimum: 0, maximum: 256, description: Simulation threads (0 - the job pool). }
       responses:
         '202':

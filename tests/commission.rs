@@ -97,6 +97,7 @@ fn commission_on_the_healthy_cut_diagnoses_the_real_fault_cuts() {
     assert!(!report_text.contains(dir.path().to_str().unwrap()), "the report names no absolute path");
     let report: serde_json::Value = serde_json::from_str(&report_text).unwrap();
     assert_eq!(report["chosen"]["sample_rate_hz"], 12_000.0);
+    assert_eq!(report["chosen"]["members"], 3, "three members by default");
     // 4 s: 2.8 s train, 1.2 s held out: one 1 s window, too few for a rate, and the report says so.
     assert_eq!(report["healthy_label_false_alarms"]["windows"], 1);
     let codes: Vec<&str> = report["warnings"].as_array().unwrap().iter().map(|w| w["code"].as_str().unwrap()).collect();
@@ -112,6 +113,9 @@ fn commission_on_the_healthy_cut_diagnoses_the_real_fault_cuts() {
     assert_eq!(lines.len(), 2, "one per fault class: {lines:?}");
 
     let model = spall::model_file::load(&model_path).unwrap();
+    let ensemble = model.metadata.ensemble.as_ref().expect("an ensemble lists its members");
+    let hashes: std::collections::BTreeSet<&str> = ensemble.members.iter().map(|m| m.manifest_hash.as_str()).collect();
+    assert_eq!((model.other_members.len(), hashes.len()), (2, 3), "three members, each on its own draw");
     let record = model.metadata.commission.as_ref().expect("the model records its commissioning");
     assert_eq!(record.machine.id, "cwru-de");
     assert_eq!(record.report, report);
@@ -136,6 +140,7 @@ fn the_library_call_commissions_and_reports_progress() {
         calls: 8,
         samples_per_configuration: 1,
         threads: 2,
+        members: 1,
         work_dir: Some(work.path().to_path_buf()),
         ..CommissionParams::default()
     }
@@ -150,7 +155,8 @@ fn the_library_call_commissions_and_reports_progress() {
     };
     let done = commission::run(&machine, &healthy, &params, &progress, &AtomicBool::new(false)).unwrap();
     assert_eq!(phases.into_inner().unwrap().len(), 3, "generate, train and validate report progress");
-    assert!(work.path().join("train/manifest.csv").is_file(), "a given work folder keeps the sets");
+    assert!(work.path().join("train-1/manifest.csv").is_file(), "a given work folder keeps the sets");
+    assert!(!work.path().join("train-2").exists(), "one member, one draw");
     let path = work.path().join("model.spall");
     std::fs::write(&path, &done.model_bytes).unwrap();
     assert_eq!(done.report.machine_id, "cwru-de");

@@ -92,7 +92,7 @@ async fn a_machine_is_commissioned_promoted_and_diagnoses_real_faults() {
     assert_eq!(listed["recordings"][0]["sha256"].as_str().map(str::len), Some(64), "{listed}");
 
     let url = server.url("/v1/admin/machines/cwru-de/commission");
-    let response = c.post(url).bearer_auth(TOKEN).json(&json!({"calls": 20})).send().await.unwrap();
+    let response = c.post(url).bearer_auth(TOKEN).json(&json!({"calls": 20, "members": 2})).send().await.unwrap();
     assert_eq!(response.status(), 202);
     let location = response.headers()["location"].to_str().unwrap().to_string();
     let job = wait_for_job(&c, &server.url(&location)).await;
@@ -101,6 +101,7 @@ async fn a_machine_is_commissioned_promoted_and_diagnoses_real_faults() {
     assert!(job["result"]["report"]["cross_validation"].is_object(), "{job}");
     assert!(job["result"]["report"]["total_s"].as_f64().unwrap() > 0.0, "{job}");
     assert!(job["result"]["report"]["line_to_background"].is_array(), "{job}");
+    assert_eq!(job["result"]["report"]["chosen"]["members"], 2, "{job}");
 
     // The candidate names its machine, is not the default, and downloads as a model file both ways.
     let (_, model) = json_of(c.get(server.url(&format!("/v1/models/{candidate}"))).send().await.unwrap()).await;
@@ -110,6 +111,7 @@ async fn a_machine_is_commissioned_promoted_and_diagnoses_real_faults() {
     assert_eq!(file.headers()["content-type"], "application/octet-stream");
     let bytes = file.bytes().await.unwrap();
     let loaded = spall::model_file::from_bytes(&bytes).unwrap();
+    assert_eq!(loaded.other_members.len(), 1, "two members, one per draw of the simulated set");
     assert_eq!(loaded.metadata.bearing, spall::bearing::BearingGeometry::preset("6205-cwru-de").unwrap());
     let negotiated = c
         .get(server.url(&format!("/v1/models/{candidate}")))
@@ -179,6 +181,14 @@ async fn bad_machines_and_recordings_are_refused_naming_the_field() {
     let scratch = std::fs::read_dir(server.data_dir.path().join("machines/m1/recordings")).unwrap().count();
     assert_eq!(scratch, 0);
 
+    // Settings out of range are refused by name before anything is looked up.
+    for (body, field) in
+        [(json!({"members": 0}), "members"), (json!({"members": 17}), "members"), (json!({"calls": 0}), "calls")]
+    {
+        let url = server.url("/v1/admin/machines/m1/commission");
+        let (status, answer) = json_of(c.post(url).bearer_auth(TOKEN).json(&body).send().await.unwrap()).await;
+        assert_refused(status, &answer, 422, field);
+    }
     // A commission needs a recording; a spec names machine recordings, never server paths.
     let (status, body) = json_of(
         c.post(server.url("/v1/admin/machines/m1/commission"))

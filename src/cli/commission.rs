@@ -27,9 +27,13 @@ pub struct CommissionArgs {
     pub out: PathBuf,
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
-    /// Calls of the Bayesian search.
+    /// Calls of the Bayesian search (of each member).
     #[arg(long, default_value_t = 20)]
     pub calls: usize,
+    /// Members of the model, one per draw of the simulated set (1 for a single model; each member costs a draw
+    /// and a search).
+    #[arg(long, default_value_t = 3)]
+    pub members: usize,
     /// Write the validation report as JSON here.
     #[arg(long)]
     pub report: Option<PathBuf>,
@@ -63,6 +67,7 @@ pub fn commission(args: &CommissionArgs, out: &mut dyn Write) -> anyhow::Result<
     let params = CommissionParams {
         seed: args.seed,
         calls: args.calls,
+        members: args.members,
         threads: args.threads.unwrap_or(0),
         window_s: args.window_s,
         samples_per_configuration: args.samples_per_configuration,

@@ -12,12 +12,13 @@
 //!    randomised when the description gives none; generate it ([`crate::dataset`]) and a held-out set with its own
 //!    seed;
 //! 4. train the recommended recipe ([`TrainOptions::for_simulated_faults`]: line encoder without shaft lines,
-//!    linear SVM, the caller's window) with [`train_from_manifests`];
+//!    linear SVM, the caller's window) as an ensemble of `members` (three by default), one member per draw of the
+//!    simulated set (draw `m` seeded `seed + m`), each searched and fitted on its own draw
+//!    ([`crate::training::ensemble::train_ensemble`]);
 //! 5. validate ([`validate`]) and report ([`CommissionReport`]); the model's metadata records the machine and the
 //!    report.
 //!
 //! [`TrainOptions::for_simulated_faults`]: crate::training::run::TrainOptions::for_simulated_faults
-//! [`train_from_manifests`]: crate::training::run::train_from_manifests
 
 mod baseline;
 mod healthy;
@@ -41,7 +42,8 @@ use crate::dataset::{generate, DatasetError, DatasetSpec, GenerateOptions, Shard
 use crate::diagnosis::DiagnosisError;
 use crate::machine::Machine;
 use crate::model_file::{CommissionRecord, ModelFile, ModelFileError};
-use crate::training::run::{train_from_manifests, RunError, TrainOptions};
+use crate::training::ensemble::train_ensemble;
+use crate::training::run::{RunError, TrainOptions};
 
 /// Why commissioning failed; each names the recording, field or phase at fault.
 #[derive(Debug, thiserror::Error)]
@@ -197,12 +199,18 @@ fn run_here(
         Some(expert) => expert_spec(expert, &read, rate),
     };
     let held_out = held_out_spec(&spec, params.seed);
+    let draws = draw_specs(&spec, params.members);
     let records = spec.check()?.record_count();
     let held_out_records = held_out.check()?.record_count();
-    let train_dir = work.path().join("train");
+    let total = records * draws.len() as u64 + held_out_records;
+    let mut manifests = Vec::with_capacity(draws.len());
+    for (m, draw) in draws.iter().enumerate() {
+        let dir = work.path().join(format!("train-{}", m + 1));
+        generate_set(draw, &dir, params, records * m as u64, total, progress, cancel)?;
+        manifests.push(vec![dir.join("manifest.csv")]);
+    }
     let held_out_dir = work.path().join("held-out");
-    generate_set(&spec, &train_dir, params, 0, records + held_out_records, progress, cancel)?;
-    generate_set(&held_out, &held_out_dir, params, records, records + held_out_records, progress, cancel)?;
+    generate_set(&held_out, &held_out_dir, params, total - held_out_records, total, progress, cancel)?;
     clock.finish(Phase::Generate);
 
     let options = TrainOptions {
@@ -215,11 +223,10 @@ fn run_here(
         ..TrainOptions::for_simulated_faults()
     }
     .check()?;
-    let calls = params.calls as u64;
-    let train_progress = |done: usize, _total: usize| {
-        progress(Progress { phase: Phase::Train, done: done as u64, total: calls });
+    let train_progress = |done: usize, total: usize| {
+        progress(Progress { phase: Phase::Train, done: done as u64, total: total as u64 });
     };
-    let trained = train_from_manifests(&[train_dir.join("manifest.csv")], &options, &train_progress, cancel)?;
+    let trained = train_ensemble(&manifests, &options, &train_progress, cancel)?;
     clock.finish(Phase::Train);
     check_cancel(cancel)?;
 
@@ -248,6 +255,18 @@ fn expert_spec(
     rate.reason =
         format!("{:.0} Hz, the expert spec's rate (the physics would choose: {})", spec.sample_rate_hz, rate.reason);
     (spec, rate)
+}
+
+/// One spec per member: draw `m` is the planned set with seed `seed + m` (its own simulated faults, nuisance
+/// factors and healthy segments; draw 0 is the plan itself).
+fn draw_specs(spec: &DatasetSpec, members: usize) -> Vec<DatasetSpec> {
+    (0..members as u64)
+        .map(|m| {
+            let mut draw = spec.clone();
+            draw.seed = spec.seed.wrapping_add(m);
+            draw
+        })
+        .collect()
 }
 
 /// The held-out simulated set: the same plan with its own seed and group names, one record per configuration, no

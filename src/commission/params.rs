@@ -22,7 +22,8 @@ pub struct CommissionParams {
     pub calls: usize,
     /// Worker threads for generation and training; 0 = the rayon pool the call is made from.
     pub threads: usize,
-    /// Members of the model; 1 (a single model) until the ensemble is wired.
+    /// Members of the model: one per draw of the simulated set (draw `m` has seed `seed + m`), each searched and
+    /// fitted on its own draw ([`crate::training::ensemble`]); 1 for a single model.
     pub members: usize,
     /// Length of one analysis window, seconds.
     pub window_s: f64,
@@ -37,14 +38,17 @@ pub struct CommissionParams {
 }
 
 impl Default for CommissionParams {
-    /// The recipe of the shipped model (`models/train_default.sh`): 20 calls, seed 0, 1 s windows, two simulated
-    /// records per configuration.
+    /// The recipe of the shipped model (`models/train_default.sh`): three members, 20 calls each, seed 0, 1 s
+    /// windows, two simulated records per configuration. Three members because a model trained on simulated faults
+    /// depends on its draw of the simulated set: one draw's window accuracy swung 13.4 points over five seeds on
+    /// CWRU protocol 3 (simulated faults and the real healthy record, the commissioning case), a three-member
+    /// ensemble's 0.8 (`docs/results.md`).
     fn default() -> Self {
         Self {
             seed: 0,
             calls: 20,
             threads: 0,
-            members: 1,
+            members: 3,
             window_s: 1.0,
             samples_per_configuration: 2,
             work_dir: None,
@@ -59,11 +63,8 @@ impl CommissionParams {
         if !(2..=MAX_CALLS).contains(&self.calls) {
             return Err(field("calls", format!("must be 2-{MAX_CALLS}, got {}", self.calls)));
         }
-        if self.members != 1 {
-            return Err(field(
-                "members",
-                format!("must be 1 (ensembles are not wired into commissioning yet), got {}", self.members),
-            ));
+        if !(1..=MAX_MEMBERS).contains(&self.members) {
+            return Err(field("members", format!("must be 1-{MAX_MEMBERS}, got {}", self.members)));
         }
         if !(self.window_s.is_finite() && (0.05..=60.0).contains(&self.window_s)) {
             return Err(field("window_s", format!("must be 0.05-60 s, got {}", self.window_s)));
@@ -105,7 +106,8 @@ mod tests {
     fn bad_settings_name_their_field() {
         let cases = [
             (CommissionParams { calls: 1, ..Default::default() }, "calls"),
-            (CommissionParams { members: 3, ..Default::default() }, "members"),
+            (CommissionParams { members: 0, ..Default::default() }, "members"),
+            (CommissionParams { members: MAX_MEMBERS + 1, ..Default::default() }, "members"),
             (CommissionParams { window_s: 0.0, ..Default::default() }, "window_s"),
             (CommissionParams { window_s: f64::NAN, ..Default::default() }, "window_s"),
             (CommissionParams { samples_per_configuration: 0, ..Default::default() }, "samples_per_configuration"),
@@ -116,6 +118,7 @@ mod tests {
                 other => panic!("{field}: {other:?}"),
             }
         }
-        assert_eq!(CommissionParams::default().check().unwrap().calls, 20);
+        let default = CommissionParams::default().check().unwrap();
+        assert_eq!((default.calls, default.members), (20, 3));
     }
 }

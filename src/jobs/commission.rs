@@ -43,6 +43,10 @@ pub struct CommissionBody {
     pub seed: Option<u64>,
     #[serde(default)]
     pub calls: Option<u32>,
+    /// Members of the model, one per draw of the simulated set (absent: [`crate::commission::CommissionParams`]'s
+    /// default).
+    #[serde(default)]
+    pub members: Option<usize>,
     /// Threads of the simulation (0 or absent: the job pool).
     #[serde(default)]
     pub threads: Option<usize>,
@@ -58,13 +62,15 @@ pub struct CommissionRequest {
     #[serde(default)]
     pub calls: Option<u32>,
     #[serde(default)]
+    pub members: Option<usize>,
+    #[serde(default)]
     pub threads: Option<usize>,
 }
 
 impl CommissionRequest {
     /// The request for `machine` with a body's fields.
     pub fn new(machine: MachineId, body: CommissionBody) -> Self {
-        Self { machine, seed: body.seed, calls: body.calls, threads: body.threads }
+        Self { machine, seed: body.seed, calls: body.calls, members: body.members, threads: body.threads }
     }
 }
 
@@ -77,6 +83,8 @@ pub enum CommissionRequestError {
     Calls { calls: u32 },
     #[error("threads must be between 0 and {MAX_THREADS}, got {threads}")]
     Threads { threads: usize },
+    #[error("members must be between 1 and {max}, got {members}", max = crate::commission::MAX_MEMBERS)]
+    Members { members: usize },
     #[error("no machine with id '{machine}'")]
     UnknownMachine { machine: String },
     #[error(
@@ -93,6 +101,7 @@ impl CommissionRequestError {
             CommissionRequestError::Schema { .. } => "body",
             CommissionRequestError::Calls { .. } => "calls",
             CommissionRequestError::Threads { .. } => "threads",
+            CommissionRequestError::Members { .. } => "members",
             CommissionRequestError::UnknownMachine { .. } => "id",
             CommissionRequestError::NoRecordings { .. } => "recordings",
             CommissionRequestError::Spec(_) => "machine",
@@ -120,6 +129,9 @@ impl CommissionRequest {
         }
         if let Some(threads) = self.threads.filter(|t| *t > MAX_THREADS) {
             return Err(CommissionRequestError::Threads { threads });
+        }
+        if let Some(members) = self.members.filter(|m| !(1..=crate::commission::MAX_MEMBERS).contains(m)) {
+            return Err(CommissionRequestError::Members { members });
         }
         let unknown = || CommissionRequestError::UnknownMachine { machine: self.machine.to_string() };
         let machine = machines.machine(&self.machine).map_err(|_| unknown())?;
@@ -213,13 +225,15 @@ pub fn work(models: Arc<ModelStore>, machines: Arc<MachineStore>) -> JobFn {
     Arc::new(move |request: &serde_json::Value, ctx: &JobContext| {
         let checked = CommissionRequest::from_json(request.clone())?.check(&machines)?;
         let healthy = healthy_recordings(&machines, &checked);
+        let defaults = crate::commission::CommissionParams::default();
         let params = crate::commission::CommissionParams {
             seed: checked.spec.seed,
             calls: checked.request.calls.unwrap_or(DEFAULT_CALLS) as usize,
+            members: checked.request.members.unwrap_or(defaults.members),
             threads: checked.request.threads.unwrap_or(0),
             window_s: WINDOW_S,
             work_dir: Some(ctx.work_dir.join("commission")),
-            ..crate::commission::CommissionParams::default()
+            ..defaults
         }
         .check()?;
         let cancel = ctx.cancel_flag();
