@@ -4,10 +4,10 @@
 
 mod support;
 
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use serde_json::{json, Value};
-use support::TestServer;
+use support::{job_finished, json_of, wait_for_job, TestServer};
 
 const TOKEN: &str = "commission-test-token";
 const HEALTHY: &str = "tests/fixtures/cwru/normal_0_97.mat";
@@ -16,13 +16,6 @@ const OUTER_RACE: &str = "tests/fixtures/cwru/12k_Drive_End_OR007@6_0_130.mat";
 
 fn client() -> reqwest::Client {
     reqwest::Client::builder().timeout(Duration::from_secs(120)).build().unwrap()
-}
-
-async fn json_of(response: reqwest::Response) -> (u16, Value) {
-    let status = response.status().as_u16();
-    let text = response.text().await.unwrap();
-    let value = serde_json::from_str(&text).unwrap_or_else(|e| panic!("status {status}: not JSON ({e}): {text}"));
-    (status, value)
 }
 
 /// The CWRU drive end: its bearing, the rig's four motor loads, the 12 kHz of its fault records.
@@ -51,19 +44,6 @@ fn assert_refused(status: u16, body: &Value, expected_status: u16, field: &str) 
     assert_eq!(status, expected_status, "{body}");
     assert_eq!(body["error"]["field"], field, "{body}");
     assert!(body["error"]["message"].as_str().is_some_and(|m| !m.is_empty()), "{body}");
-}
-
-async fn wait_for_job(c: &reqwest::Client, url: &str) -> Value {
-    let deadline = Instant::now() + Duration::from_secs(600);
-    loop {
-        let (status, job) = json_of(c.get(url).send().await.unwrap()).await;
-        assert_eq!(status, 200, "{job}");
-        if matches!(job["state"].as_str(), Some("succeeded" | "failed" | "cancelled")) {
-            return job;
-        }
-        assert!(Instant::now() < deadline, "job never finished: {job}");
-        tokio::time::sleep(Duration::from_millis(200)).await;
-    }
 }
 
 async fn diagnose_file(c: &reqwest::Client, server: &TestServer, path: &str, machine: &str) -> Value {
@@ -95,7 +75,7 @@ async fn a_machine_is_commissioned_promoted_and_diagnoses_real_faults() {
     let response = c.post(url).bearer_auth(TOKEN).json(&json!({"calls": 20, "members": 2})).send().await.unwrap();
     assert_eq!(response.status(), 202);
     let location = response.headers()["location"].to_str().unwrap().to_string();
-    let job = wait_for_job(&c, &server.url(&location)).await;
+    let job = wait_for_job(&c, &server.url(&location), Duration::from_secs(600), job_finished).await;
     assert_eq!(job["state"], "succeeded", "{job}");
     let candidate = job["result"]["candidate_model_id"].as_str().unwrap().to_string();
     assert!(job["result"]["report"]["cross_validation"].is_object(), "{job}");

@@ -12,7 +12,9 @@ use std::time::{Duration, Instant};
 
 use serde_json::{json, Value};
 use spall::domain::FaultLabel;
-use support::{f32_body, synthetic_model_bytes, synthetic_signal, TestServer, FS_HZ, RPM};
+use support::{
+    f32_body, job_finished, json_of, synthetic_model_bytes, synthetic_signal, wait_for_job, TestServer, FS_HZ, RPM,
+};
 use tokio::io::{AsyncReadExt, AsyncWriteExt};
 use tokio::net::TcpStream;
 
@@ -20,17 +22,6 @@ const TOKEN: &str = "hostile-admin-token";
 
 fn client() -> reqwest::Client {
     reqwest::Client::builder().timeout(Duration::from_secs(60)).build().unwrap()
-}
-
-async fn json_of(response: reqwest::Response) -> (u16, Value) {
-    let status = response.status().as_u16();
-    let content_type = response.headers().get("content-type").and_then(|v| v.to_str().ok()).unwrap_or("").to_string();
-    let text = response.text().await.unwrap();
-    let value = serde_json::from_str(&text).unwrap_or_else(|e| panic!("status {status}: not JSON ({e}): {text}"));
-    if status >= 400 {
-        assert_eq!(content_type, "application/json", "status {status}: {text}");
-    }
-    (status, value)
 }
 
 /// A 4xx with the service's error body naming `field`.
@@ -327,19 +318,6 @@ fn spec_with_healthy(file: &str) -> Value {
     spec
 }
 
-async fn wait_for_job(c: &reqwest::Client, url: &str) -> Value {
-    let deadline = Instant::now() + Duration::from_secs(120);
-    loop {
-        let (status, job) = json_of(c.get(url).send().await.unwrap()).await;
-        assert_eq!(status, 200, "{job}");
-        if matches!(job["state"].as_str(), Some("succeeded" | "failed" | "cancelled")) {
-            return job;
-        }
-        assert!(Instant::now() < deadline, "job never finished: {job}");
-        tokio::time::sleep(Duration::from_millis(50)).await;
-    }
-}
-
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn training_specs_cannot_name_server_paths() {
     let server = TestServer::start(None, Some(TOKEN), &[]).await;
@@ -380,7 +358,7 @@ async fn training_specs_cannot_name_server_paths() {
     let request = json!({"spec": spec_with_healthy("machine-7/ok")});
     let response = c.post(&url).bearer_auth(TOKEN).json(&request).send().await.unwrap();
     let location = response.headers()["location"].to_str().unwrap().to_string();
-    let job = wait_for_job(&c, &server.url(&location)).await;
+    let job = wait_for_job(&c, &server.url(&location), Duration::from_secs(120), job_finished).await;
     assert_eq!(job["state"], "succeeded", "{job}");
     let manifest = job["result"]["manifest"].as_str().unwrap();
     assert!(Path::new(manifest).is_relative() && manifest.starts_with("jobs/"), "{job}");

@@ -7,20 +7,12 @@ use std::time::Duration;
 
 use serde_json::{json, Value};
 use spall::domain::FaultLabel;
-use support::{f32_body, synthetic_model_bytes, synthetic_signal, TestServer, FS_HZ, RPM};
+use support::{f32_body, json_of, synthetic_model_bytes, synthetic_signal, wait_for_job, TestServer, FS_HZ, RPM};
 
 const TOKEN: &str = "test-admin-token";
 
 fn client() -> reqwest::Client {
     reqwest::Client::builder().timeout(Duration::from_secs(60)).build().unwrap()
-}
-
-async fn json_of(response: reqwest::Response) -> (u16, Value) {
-    let status = response.status().as_u16();
-    let text = response.text().await.unwrap();
-    let value =
-        serde_json::from_str(&text).unwrap_or_else(|e| panic!("status {status}: body is not JSON ({e}): {text}"));
-    (status, value)
 }
 
 fn assert_error_body(value: &Value, code: &str) {
@@ -400,19 +392,6 @@ const SMALL_JOB_SPEC: &str = r#"{
   ]
 }"#;
 
-async fn wait_for_job(c: &reqwest::Client, url: &str, done: impl Fn(&Value) -> bool) -> Value {
-    let deadline = std::time::Instant::now() + Duration::from_secs(120);
-    loop {
-        let (status, job) = json_of(c.get(url).send().await.unwrap()).await;
-        assert_eq!(status, 200, "{job}");
-        if done(&job) {
-            return job;
-        }
-        assert!(std::time::Instant::now() < deadline, "job never finished: {job}");
-        tokio::time::sleep(Duration::from_millis(50)).await;
-    }
-}
-
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_training_set_job_runs_reports_progress_and_can_be_cancelled() {
     let server = TestServer::start(None, Some(TOKEN), &[]).await;
@@ -424,7 +403,7 @@ async fn a_training_set_job_runs_reports_progress_and_can_be_cancelled() {
     let location = response.headers()["location"].to_str().unwrap().to_string();
     let (_, job) = json_of(response).await;
     assert_eq!(location, format!("/v1/jobs/{}", job["id"].as_str().unwrap()));
-    let finished = wait_for_job(&c, &server.url(&location), |j| {
+    let finished = wait_for_job(&c, &server.url(&location), Duration::from_secs(120), |j| {
         matches!(j["state"].as_str(), Some("succeeded" | "failed" | "cancelled"))
     })
     .await;
@@ -444,10 +423,13 @@ async fn a_training_set_job_runs_reports_progress_and_can_be_cancelled() {
     let response = c.post(server.url("/v1/admin/training-sets")).bearer_auth(TOKEN).json(&json!({"spec": long})).send();
     let (_, job) = json_of(response.await.unwrap()).await;
     let url = server.url(&format!("/v1/jobs/{}", job["id"].as_str().unwrap()));
-    wait_for_job(&c, &url, |j| j["state"] == "running" && j["progress"]["done"].as_u64().unwrap_or(0) > 0).await;
+    wait_for_job(&c, &url, Duration::from_secs(120), |j| {
+        j["state"] == "running" && j["progress"]["done"].as_u64().unwrap_or(0) > 0
+    })
+    .await;
     let cancel = c.delete(&url).bearer_auth(TOKEN).send().await.unwrap();
     assert_eq!(cancel.status(), 200);
-    let cancelled = wait_for_job(&c, &url, |j| j["state"] != "running").await;
+    let cancelled = wait_for_job(&c, &url, Duration::from_secs(120), |j| j["state"] != "running").await;
     assert_eq!(cancelled["state"], "cancelled", "{cancelled}");
     let again = c.delete(&url).bearer_auth(TOKEN).send().await.unwrap();
     assert_eq!(again.status(), 409);
@@ -485,7 +467,7 @@ async fn a_training_job_trains_a_candidate_model_that_serves() {
         c.post(server.url("/v1/admin/training-sets")).bearer_auth(TOKEN).json(&request).send().await.unwrap();
     assert_eq!(response.status(), 202);
     let location = response.headers()["location"].to_str().unwrap().to_string();
-    let job = wait_for_job(&c, &server.url(&location), |j| {
+    let job = wait_for_job(&c, &server.url(&location), Duration::from_secs(120), |j| {
         matches!(j["state"].as_str(), Some("succeeded" | "failed" | "cancelled"))
     })
     .await;

@@ -280,3 +280,40 @@ pub fn save_and_reload(
     model_file::save(path, &metadata, &result.pipeline).unwrap();
     model_file::load(path).unwrap()
 }
+
+/// A response's status and JSON body (a panic naming the status and text when the body is not JSON); an error
+/// status must come with the service's JSON content type.
+pub async fn json_of(response: reqwest::Response) -> (u16, serde_json::Value) {
+    let status = response.status().as_u16();
+    let content_type = response.headers().get("content-type").and_then(|v| v.to_str().ok()).unwrap_or("").to_string();
+    let text = response.text().await.unwrap();
+    let value = serde_json::from_str(&text).unwrap_or_else(|e| panic!("status {status}: not JSON ({e}): {text}"));
+    if status >= 400 {
+        assert_eq!(content_type, "application/json", "status {status}: {text}");
+    }
+    (status, value)
+}
+
+/// Whether a job's record says it has finished, one way or another.
+pub fn job_finished(job: &serde_json::Value) -> bool {
+    matches!(job["state"].as_str(), Some("succeeded" | "failed" | "cancelled"))
+}
+
+/// Polls the job at `url` until `done` says so, within `within` (a panic with the last record after it).
+pub async fn wait_for_job(
+    c: &reqwest::Client,
+    url: &str,
+    within: std::time::Duration,
+    done: impl Fn(&serde_json::Value) -> bool,
+) -> serde_json::Value {
+    let deadline = std::time::Instant::now() + within;
+    loop {
+        let (status, job) = json_of(c.get(url).send().await.unwrap()).await;
+        assert_eq!(status, 200, "{job}");
+        if done(&job) {
+            return job;
+        }
+        assert!(std::time::Instant::now() < deadline, "job never finished: {job}");
+        tokio::time::sleep(std::time::Duration::from_millis(50)).await;
+    }
+}
