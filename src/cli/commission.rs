@@ -73,7 +73,6 @@ pub fn commission(args: &CommissionArgs, out: &mut dyn Write) -> anyhow::Result<
         samples_per_configuration: args.samples_per_configuration,
         work_dir: args.work_dir.clone(),
         spec,
-        ..CommissionParams::default()
     }
     .check()?;
     let bar = ProgressBars::new(std::io::stderr().is_terminal());
