@@ -231,6 +231,13 @@ fn bad_specs_name_the_field() {
     assert!(unknown.to_string().contains("wobble"), "{unknown}");
     let preset = DatasetSpec::preset("nope").unwrap_err();
     assert!(matches!(preset, DatasetError::UnknownPreset { .. }) && preset.to_string().contains("cwru-de"));
+    // A seed a set's TOML copy cannot hold is refused by name, not when the copy is written.
+    let mut spec = small_spec();
+    spec.seed = spall::dataset::MAX_SEED + 1;
+    let err = spec.check().unwrap_err();
+    assert!(matches!(&err, DatasetError::Field { field, .. } if field == "seed"), "{err}");
+    spec.seed = spall::dataset::MAX_SEED;
+    assert!(spec.check().is_ok() && spec.to_toml().is_ok());
 }
 
 #[test]

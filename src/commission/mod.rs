@@ -13,7 +13,7 @@
 //!    seed;
 //! 4. train the recommended recipe ([`TrainOptions::for_simulated_faults`]: line encoder without shaft lines,
 //!    linear SVM, the caller's window) as an ensemble of `members` (three by default), one member per draw of the
-//!    simulated set (draw `m` seeded `seed + m`), each searched and fitted on its own draw
+//!    simulated set (each with its own seed), each searched and fitted on its own draw
 //!    ([`crate::training::ensemble::train_ensemble`]);
 //! 5. validate ([`validate`]) and report ([`CommissionReport`]); the model's metadata records the machine and the
 //!    report.
@@ -38,7 +38,7 @@ pub use report::{
     InnerCrossValidation, LineToBackground, Phase, PhaseTime, RecallRow, RecordingFalseAlarms,
 };
 
-use crate::dataset::{generate, DatasetError, DatasetSpec, GenerateOptions, Shard};
+use crate::dataset::{generate, DatasetError, DatasetSpec, GenerateOptions, Shard, MAX_SEED};
 use crate::diagnosis::DiagnosisError;
 use crate::machine::Machine;
 use crate::model_file::{CommissionRecord, ModelFile, ModelFileError};
@@ -257,13 +257,18 @@ fn expert_spec(
     (spec, rate)
 }
 
-/// One spec per member: draw `m` is the planned set with seed `seed + m` (its own simulated faults, nuisance
-/// factors and healthy segments; draw 0 is the plan itself).
+/// Seed step between the draws of one run's members: far apart (2^64 over the golden ratio), so that the draws of
+/// runs with nearby seeds (0, 1, 2, ...) are disjoint, not shifted copies of each other.
+const DRAW_SEED_STRIDE: u64 = 0x9e37_79b9_7f4a_7c15;
+
+/// One spec per member: draw `m` is the planned set with seed `seed + m * DRAW_SEED_STRIDE`, kept to a spec's seeds
+/// (at most [`MAX_SEED`]), its own simulated faults, nuisance factors and healthy segments; draw 0 is the plan
+/// itself.
 fn draw_specs(spec: &DatasetSpec, members: usize) -> Vec<DatasetSpec> {
     (0..members as u64)
         .map(|m| {
             let mut draw = spec.clone();
-            draw.seed = spec.seed.wrapping_add(m);
+            draw.seed = spec.seed.wrapping_add(m.wrapping_mul(DRAW_SEED_STRIDE)) & MAX_SEED;
             draw
         })
         .collect()
@@ -274,7 +279,7 @@ fn draw_specs(spec: &DatasetSpec, members: usize) -> Vec<DatasetSpec> {
 fn held_out_spec(spec: &DatasetSpec, seed: u64) -> DatasetSpec {
     let mut held_out = spec.clone();
     held_out.name = "commission-held-out".into();
-    held_out.seed = seed.wrapping_add(HELD_OUT_SEED_OFFSET);
+    held_out.seed = seed.wrapping_add(HELD_OUT_SEED_OFFSET) & MAX_SEED;
     held_out.samples_per_configuration = 1;
     for group in &mut held_out.groups {
         group.name = format!("held-out-{}", group.name);

@@ -22,7 +22,7 @@ pub struct CommissionParams {
     pub calls: usize,
     /// Worker threads for generation and training; 0 = the rayon pool the call is made from.
     pub threads: usize,
-    /// Members of the model: one per draw of the simulated set (draw `m` has seed `seed + m`), each searched and
+    /// Members of the model: one per draw of the simulated set (each with its own seed), each searched and
     /// fitted on its own draw ([`crate::training::ensemble`]); 1 for a single model.
     pub members: usize,
     /// Length of one analysis window, seconds.
@@ -62,6 +62,9 @@ impl CommissionParams {
         let field = |field: &'static str, message: String| CommissionError::Param { field, message };
         if !(2..=MAX_CALLS).contains(&self.calls) {
             return Err(field("calls", format!("must be 2-{MAX_CALLS}, got {}", self.calls)));
+        }
+        if self.seed > crate::dataset::MAX_SEED {
+            return Err(field("seed", format!("must be at most {}, got {}", crate::dataset::MAX_SEED, self.seed)));
         }
         if !(1..=MAX_MEMBERS).contains(&self.members) {
             return Err(field("members", format!("must be 1-{MAX_MEMBERS}, got {}", self.members)));
@@ -107,6 +110,7 @@ mod tests {
         let cases = [
             (CommissionParams { calls: 1, ..Default::default() }, "calls"),
             (CommissionParams { members: 0, ..Default::default() }, "members"),
+            (CommissionParams { seed: u64::MAX, ..Default::default() }, "seed"),
             (CommissionParams { members: MAX_MEMBERS + 1, ..Default::default() }, "members"),
             (CommissionParams { window_s: 0.0, ..Default::default() }, "window_s"),
             (CommissionParams { window_s: f64::NAN, ..Default::default() }, "window_s"),

@@ -34,6 +34,7 @@ pub use merge::merge_shards;
 pub use shard::Shard;
 pub use spec::{
     BearingSpec, DatasetSpec, DatasetValidSpec, Draw, GroupSpec, HealthySource, RecordPart, SignalFormat, MAX_RECORDS,
+    MAX_SEED,
 };
 pub use summary::DatasetSummary;
 

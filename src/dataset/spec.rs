@@ -211,6 +211,8 @@ pub struct DatasetSpec {
 
 /// Most records one spec may ask for; a larger campaign is several specs or shards of a bigger machine's work.
 pub const MAX_RECORDS: u64 = 1_000_000;
+/// Largest seed a spec may have: the largest TOML integer (a generated set keeps its spec as TOML).
+pub const MAX_SEED: u64 = i64::MAX as u64;
 
 const PRESETS: [(&str, &str); 2] =
     [("thesis-table6", include_str!("presets/thesis-table6.toml")), ("cwru-de", include_str!("presets/cwru-de.toml"))];
@@ -287,6 +289,10 @@ impl DatasetSpec {
         }
         if self.samples_per_configuration == 0 {
             return Err(DatasetError::field("samples_per_configuration", "at least 1", "0".into()));
+        }
+        if self.seed > MAX_SEED {
+            let expected = "at most 9223372036854775807 (the largest TOML integer)";
+            return Err(DatasetError::field("seed", expected, self.seed.to_string()));
         }
         for (i, h) in self.healthy.iter().enumerate() {
             h.check(i)?;
