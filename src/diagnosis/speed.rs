@@ -122,10 +122,10 @@ impl SpeedSearch {
 }
 
 /// The speed estimates of the diagnosed windows, made from the transforms their envelope spectra computed
-/// ([`SpeedSearch::estimate_from_rfft`]). The diagnosis hands them over when its windows are the record's own windows at
-/// its acquired rate, cut as [`crate::dsp::estimate_speed_drift`] cuts them (whole windows from the start; those
-/// a dropout overlaps are left out of both); otherwise the checks transform the record themselves.
-#[derive(Debug, Default)]
+/// ([`SpeedSearch::estimate_from_rfft`]). The diagnosis hands them over when its windows are the record's own
+/// windows at its acquired rate, cut as [`crate::dsp::estimate_speed_drift`] cuts them (whole windows from the
+/// start, less those a dropout overlaps); otherwise the checks transform the record themselves.
+#[derive(Debug)]
 pub(super) struct WindowSpeeds {
     /// Each window's start and estimate; `None` for a window that cannot be searched.
     pub(super) windows: Vec<(f64, Option<SpeedEstimate>)>,
