@@ -58,7 +58,10 @@ PY
 
 echo "== schemathesis"
 status=0
-# From the scratch folder, so schemathesis's own cache folder never lands in the checkout.
+# From the scratch folder, so schemathesis's own cache folder never lands in the checkout. One worker: hypothesis
+# parses Python source (ast.parse) while it generates, and CPython 3.11's AST constructor keeps its recursion
+# counter in state the threads share (python/cpython#106905), so two worker threads can fail a run with
+# "SystemError: AST constructor recursion depth mismatch", a tool error that says nothing about the service.
 (cd "$work" && "$venv/bin/schemathesis" run "$root/openapi.yaml" \
   --url "$base" \
   --checks not_a_server_error,status_code_conformance,content_type_conformance,response_schema_conformance \
@@ -66,7 +69,7 @@ status=0
   --max-examples "${SCHEMATHESIS_MAX_EXAMPLES:-30}" \
   --max-time "${SCHEMATHESIS_MAX_TIME_S:-120}" \
   --request-timeout 20 \
-  --workers 2 \
+  --workers 1 \
   --seed 1 \
   --no-color \
   --output-truncate true \
