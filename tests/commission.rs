@@ -98,6 +98,10 @@ fn commission_on_the_healthy_cut_diagnoses_the_real_fault_cuts() {
     let report: serde_json::Value = serde_json::from_str(&report_text).unwrap();
     assert_eq!(report["chosen"]["sample_rate_hz"], 12_000.0);
     assert_eq!(report["chosen"]["members"], 3, "three members by default");
+    let members = report["cross_validation"]["member_mean_errors"].as_array().unwrap();
+    assert_eq!(members.len(), 3, "{report}");
+    assert_eq!(members[0], report["cross_validation"]["mean_error"], "the first member's is the model's");
+    assert!(stdout.contains("members' inner CV errors"), "{stdout}");
     // 4 s: 2.8 s train, 1.2 s held out: one 1 s window, too few for a rate, and the report says so.
     assert_eq!(report["healthy_label_false_alarms"]["windows"], 1);
     let codes: Vec<&str> = report["warnings"].as_array().unwrap().iter().map(|w| w["code"].as_str().unwrap()).collect();
@@ -160,6 +164,8 @@ fn the_library_call_commissions_and_reports_progress() {
     let path = work.path().join("model.spall");
     std::fs::write(&path, &done.model_bytes).unwrap();
     assert_eq!(done.report.machine_id, "cwru-de");
+    let cv = &done.report.cross_validation;
+    assert_eq!(cv.member_mean_errors, vec![cv.mean_error], "one member, its own error");
     assert_diagnoses_the_fault_cuts(&path);
 
     let cancelled = commission::run(&machine, &healthy, &params, &|_| {}, &AtomicBool::new(true));

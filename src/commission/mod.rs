@@ -371,6 +371,10 @@ fn validate_model(
         cross_validation: InnerCrossValidation {
             mean_error: model.metadata.cross_validation.mean_error,
             fold_errors: model.metadata.cross_validation.fold_errors.clone(),
+            member_mean_errors: match &model.metadata.ensemble {
+                Some(ensemble) => ensemble.members.iter().map(|m| m.cross_validation.mean_error).collect(),
+                None => vec![model.metadata.cross_validation.mean_error],
+            },
         },
         chosen,
         healthy_label_false_alarms: false_alarms,

@@ -53,10 +53,15 @@ pub struct ChosenParameters {
     pub svm: serde_json::Value,
 }
 
+/// The first member's leave-one-group-out scores, and every member's mean error (each member is searched on its own
+/// draw of the simulated set, so their errors differing says how much the draw mattered).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct InnerCrossValidation {
     pub mean_error: f64,
     pub fold_errors: BTreeMap<String, f64>,
+    /// One per member, in member order (the first is `mean_error`).
+    #[serde(default)]
+    pub member_mean_errors: Vec<f64>,
 }
 
 /// Windows of the real healthy validation parts that the model did not call healthy.
@@ -170,11 +175,12 @@ impl CommissionReport {
             c.outer_race_positions_deg,
             c.rig
         );
-        let _ = writeln!(
-            s,
-            "inner CV error  {:.3} (per held-out group {:?})",
-            self.cross_validation.mean_error, self.cross_validation.fold_errors
-        );
+        let cv = &self.cross_validation;
+        let _ = writeln!(s, "inner CV error  {:.3} (per held-out group {:?})", cv.mean_error, cv.fold_errors);
+        if cv.member_mean_errors.len() > 1 {
+            let members: Vec<String> = cv.member_mean_errors.iter().map(|e| format!("{e:.3}")).collect();
+            let _ = writeln!(s, "members' inner CV errors  {}", members.join(" / "));
+        }
         let f = &self.healthy_label_false_alarms;
         let rate = f.rate.map_or_else(|| "n/a".to_string(), |r| format!("{:.1} %", 100.0 * r));
         let _ = writeln!(
