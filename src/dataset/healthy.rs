@@ -105,8 +105,8 @@ fn without_glitches(part: &[f64], rate: SampleRate, index: usize, path: &Path) -
         index,
         path: path.to_path_buf(),
         dropouts: found.count,
-        first_start_s: found.first.start as f64 / rate.hz(),
-        first_len_s: found.first.len as f64 / rate.hz(),
+        first_start_s: found.first_start_s(rate),
+        first_len_s: found.first_len_s(rate),
     })
 }
 

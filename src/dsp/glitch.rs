@@ -252,6 +252,16 @@ pub struct DropoutsFound {
 }
 
 impl DropoutsFound {
+    /// Where the first dropout starts, s into the recording, at its rate.
+    pub fn first_start_s(&self, sample_rate: SampleRate) -> f64 {
+        self.first.start as f64 / sample_rate.hz()
+    }
+
+    /// How long the first dropout lasts, s, at the recording's rate.
+    pub fn first_len_s(&self, sample_rate: SampleRate) -> f64 {
+        self.first.len as f64 / sample_rate.hz()
+    }
+
     /// `"N dropout(s) (...), the first L s long at T s into it"`, at the recording's rate.
     pub fn describe(&self, sample_rate: SampleRate) -> String {
         format!(
@@ -259,8 +269,8 @@ impl DropoutsFound {
              at {:.4} s into it",
             self.count,
             if self.count == 1 { "" } else { "s" },
-            self.first.len as f64 / sample_rate.hz(),
-            self.first.start as f64 / sample_rate.hz()
+            self.first_len_s(sample_rate),
+            self.first_start_s(sample_rate)
         )
     }
 }

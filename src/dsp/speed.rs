@@ -1035,6 +1035,30 @@ impl SpeedDrift {
     pub fn varies(&self, tolerance_fraction: f64) -> bool {
         self.drift_fraction.is_some_and(|d| d > tolerance_fraction)
     }
+
+    /// The drift over `windows` (each `window_s` long, in order), for a caller that estimated each window itself
+    /// (the diagnosis, from the transforms of its windows' envelope spectra); `None` for fewer than two windows.
+    pub fn from_windows(window_s: f64, windows: Vec<WindowSpeed>) -> Option<Self> {
+        if windows.len() < 2 {
+            return None;
+        }
+        let mut confident: Vec<f64> = windows.iter().filter(|w| w.confident).map(|w| w.rpm).collect();
+        confident.sort_by(f64::total_cmp);
+        let median_rpm = (!confident.is_empty()).then(|| {
+            let m = confident.len() / 2;
+            if confident.len() % 2 == 1 {
+                confident[m]
+            } else {
+                (confident[m - 1] + confident[m]) / 2.0
+            }
+        });
+        let drift_fraction = median_rpm.filter(|_| confident.len() >= 2).map(|median| {
+            let mut departures: Vec<f64> = confident.iter().map(|r| (r - median).abs() / median).collect();
+            departures.sort_by(|a, b| b.total_cmp(a));
+            departures[1]
+        });
+        Some(SpeedDrift { window_s, windows, median_rpm, drift_fraction })
+    }
 }
 
 /// The speed of each whole `window_s` window of `samples`; `None` when fewer than two windows fit.
@@ -1067,32 +1091,6 @@ impl WindowSpeed {
     /// The speed of the window starting at `start_s`, from its estimate.
     pub fn of(start_s: f64, estimate: &SpeedEstimate) -> Self {
         Self { start_s, rpm: estimate.speed.rpm(), confidence: estimate.confidence, confident: estimate.confident }
-    }
-}
-
-impl SpeedDrift {
-    /// The drift over `windows` (each `window_s` long, in order), for a caller that estimated each window itself
-    /// (the diagnosis, from the transforms of its windows' envelope spectra); `None` for fewer than two windows.
-    pub fn from_windows(window_s: f64, windows: Vec<WindowSpeed>) -> Option<Self> {
-        if windows.len() < 2 {
-            return None;
-        }
-        let mut confident: Vec<f64> = windows.iter().filter(|w| w.confident).map(|w| w.rpm).collect();
-        confident.sort_by(f64::total_cmp);
-        let median_rpm = (!confident.is_empty()).then(|| {
-            let m = confident.len() / 2;
-            if confident.len() % 2 == 1 {
-                confident[m]
-            } else {
-                (confident[m - 1] + confident[m]) / 2.0
-            }
-        });
-        let drift_fraction = median_rpm.filter(|_| confident.len() >= 2).map(|median| {
-            let mut departures: Vec<f64> = confident.iter().map(|r| (r - median).abs() / median).collect();
-            departures.sort_by(|a, b| b.total_cmp(a));
-            departures[1]
-        });
-        Some(SpeedDrift { window_s, windows, median_rpm, drift_fraction })
     }
 }
 
