@@ -1259,8 +1259,8 @@ components:
           type: boolean
           description: >-
             Also train a candidate model on the set (not made the default unless `make_default`), with the recipe for
-            simulated faults: line encoder without the shaft lines, linear SVM, windows of the records' duration up
-            to 1 s.
+            simulated faults: line encoder without the shaft lines, its tolerance (2 % of a line's order) and
+            background (1 order each side) fixed, linear SVM, windows of the records' duration up to 1 s.
         make_default:
           type: boolean
         calls:

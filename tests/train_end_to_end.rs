@@ -317,6 +317,48 @@ fn cli_trains_a_linear_line_model_without_shaft_lines() {
     assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("cubic") && err.contains("linear"), "{err}");
+
+    // The line ranges: one value fixes a parameter, LOW:HIGH bounds it; the report shows what was chosen.
+    let out = args(&[
+        "--kernels",
+        "linear",
+        "--line-tolerance",
+        "0.02",
+        "--line-background-orders",
+        "1",
+        "--line-harmonics",
+        "2:3",
+    ]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let encoder = &report["best"]["encoder"];
+    assert_eq!((encoder["tolerance"].as_f64(), encoder["background_orders"].as_f64()), (Some(0.02), Some(1.0)));
+    assert!((2..=3).contains(&encoder["harmonics"].as_u64().unwrap()), "{report}");
+    for (flags, expected) in [
+        (&["--line-tolerance", "2%"][..], "--line-tolerance: '2%' is not a number"),
+        (&["--line-tolerance", "0.03:0.02"][..], "tolerance"),
+        (&["--line-harmonics", "0:2"][..], "harmonics"),
+        (&["--line-background-orders", "1:x"][..], "--line-background-orders: 'x' is not a number"),
+    ] {
+        let out = args(flags);
+        assert!(!out.status.success(), "{flags:?}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains(expected), "{flags:?}: {err}");
+    }
+    let out = spall(&[
+        "train",
+        "--data",
+        &train,
+        "--out",
+        &model_path,
+        "--geometry",
+        "6205-cwru-de",
+        "--line-tolerance",
+        "0.02",
+    ]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("--line-tolerance") && err.contains("--encoder lines"), "{err}");
 }
 
 #[test]

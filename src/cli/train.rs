@@ -14,7 +14,7 @@ use crate::training::run::{
     evaluate_manifests, fit_baseline, BaselineRows, EvaluateOptions, EvaluationReport, TrainOptions, TrainValidOptions,
     TrainedModel,
 };
-use crate::training::search::{CandidateParams, KernelKind, SearchBounds};
+use crate::training::search::{CandidateParams, KernelKind, LineRanges, SearchBounds};
 
 #[derive(Debug, clap::Args)]
 pub struct TrainArgs {
@@ -73,6 +73,17 @@ pub struct TrainArgs {
     /// kurtogram per window) or `LOW:HIGH` in Hz.
     #[arg(long)]
     pub demodulation: Option<String>,
+    /// With `--encoder lines`: the harmonics searched, `LOW:HIGH` or one count to fix it (default 2:5).
+    #[arg(long = "line-harmonics")]
+    pub line_harmonics: Option<String>,
+    /// With `--encoder lines`: a line's tolerance searched, as a fraction of its order, `LOW:HIGH` or one value to
+    /// fix it (default 0.01:0.05; a machine's known slip bounds it).
+    #[arg(long = "line-tolerance")]
+    pub line_tolerance: Option<String>,
+    /// With `--encoder lines`: the background searched, orders on each side of a line, `LOW:HIGH` or one value
+    /// (default 0.5:2).
+    #[arg(long = "line-background-orders")]
+    pub line_background_orders: Option<String>,
     /// A manifest of healthy recordings as recorded (optional `start_s`/`end_s`) the model's healthy baseline is
     /// fitted from; default: the `--data` manifests' healthy rows not made by `spall dataset` (none: no baseline).
     #[arg(long)]
@@ -272,6 +283,7 @@ fn train_options(args: &TrainArgs) -> anyhow::Result<TrainValidOptions> {
             )
         }
     };
+    let line_ranges = line_ranges(args)?;
     let opts = TrainOptions {
         calls: args.calls,
         seed: args.seed,
@@ -285,9 +297,49 @@ fn train_options(args: &TrainArgs) -> anyhow::Result<TrainValidOptions> {
         encoder: args.encoder,
         shaft_lines: args.shaft_lines,
         demodulation: super::parse_band(args.demodulation.as_deref()).context("--demodulation")?,
+        line_ranges,
         ..TrainOptions::default()
     };
     Ok(opts.check()?)
+}
+
+/// The `--line-*` ranges; any of them without `--encoder lines` is refused (the band encoder has no lines).
+fn line_ranges(args: &TrainArgs) -> anyhow::Result<LineRanges> {
+    let given = [
+        ("--line-harmonics", &args.line_harmonics),
+        ("--line-tolerance", &args.line_tolerance),
+        ("--line-background-orders", &args.line_background_orders),
+    ];
+    if let Some((flag, _)) = given.iter().find(|(_, v)| v.is_some()) {
+        if args.encoder != EncoderKind::Lines {
+            anyhow::bail!("{flag} applies to the line encoder only; add --encoder lines");
+        }
+    }
+    Ok(LineRanges {
+        harmonics: args.line_harmonics.as_deref().map(|t| range_of("--line-harmonics", t)).transpose()?,
+        tolerance: args.line_tolerance.as_deref().map(|t| range_of("--line-tolerance", t)).transpose()?,
+        background_orders: args
+            .line_background_orders
+            .as_deref()
+            .map(|t| range_of("--line-background-orders", t))
+            .transpose()?,
+    })
+}
+
+/// `LOW:HIGH`, or one value for both ends.
+fn range_of<T: std::str::FromStr + Copy>(flag: &str, text: &str) -> anyhow::Result<[T; 2]> {
+    let parse = |part: &str| {
+        part.trim()
+            .parse::<T>()
+            .map_err(|_| anyhow::anyhow!("{flag}: '{part}' is not a number (expected LOW:HIGH or one value)"))
+    };
+    match text.split_once(':') {
+        Some((low, high)) => Ok([parse(low)?, parse(high)?]),
+        None => {
+            let value = parse(text)?;
+            Ok([value, value])
+        }
+    }
 }
 
 /// A bar of the search's calls on a terminal, nothing otherwise (progress then goes to stderr as lines).

@@ -11,10 +11,10 @@
 //!    spalls inside ([0, 30] degrees from the load zone's centre) and outside ([30, 180]) the load zone, the rig
 //!    randomised when the description gives none; generate it ([`crate::dataset`]) and a held-out set with its own
 //!    seed;
-//! 4. train the recommended recipe ([`TrainOptions::for_simulated_faults`]: line encoder without shaft lines,
-//!    linear SVM, the caller's window) as an ensemble of `members` (three by default), one member per draw of the
-//!    simulated set (each with its own seed), each searched and fitted on its own draw
-//!    ([`crate::training::ensemble::train_ensemble`]);
+//! 4. train the recommended recipe ([`TrainOptions::for_simulated_faults`]: line encoder without shaft lines, its
+//!    tolerance and background fixed, linear SVM, the caller's window) as an ensemble of `members` (three by
+//!    default), one member per draw of the simulated set (each with its own seed), each searched and fitted on its
+//!    own draw ([`crate::training::ensemble::train_ensemble`]);
 //! 5. validate ([`validate`]) and report ([`CommissionReport`]); the model's metadata records the machine and the
 //!    report.
 //!

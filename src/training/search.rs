@@ -269,6 +269,66 @@ pub enum EncoderSearch {
     Lines(LineSearchBounds),
 }
 
+/// Ranges of the line encoder's search a caller sets in place of [`LineSearchBounds::for_orders`]' (`None`: that
+/// range), for example a tolerance fixed by a machine's known slip. A range with equal ends fixes the parameter.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct LineRanges {
+    pub harmonics: Option<[usize; 2]>,
+    /// Fraction of a line's order.
+    pub tolerance: Option<[f64; 2]>,
+    /// Orders on each side of a line.
+    pub background_orders: Option<[f64; 2]>,
+}
+
+/// [`LineRanges`] whose every range is ordered and inside what the encoder accepts.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct LineRangesValid(LineRanges);
+
+/// The line tolerance of models trained on simulated faults, a fraction of a line's order: rolling elements slip
+/// 1-2 % against their kinematic orders, and the speed a record states or the estimator gives is within 0.5 %.
+pub const SIMULATED_FAULTS_LINE_TOLERANCE: f64 = 0.02;
+
+/// The background of models trained on simulated faults, orders on each side of a line: the middle of the searched
+/// 0.5-2, one shaft order, wide enough for a median of 30 bins of a 1 s window at 1800 rpm.
+pub const SIMULATED_FAULTS_BACKGROUND_ORDERS: f64 = 1.0;
+
+impl LineRanges {
+    /// Tolerance and background fixed ([`SIMULATED_FAULTS_LINE_TOLERANCE`], [`SIMULATED_FAULTS_BACKGROUND_ORDERS`]),
+    /// harmonics searched. Over five disjoint sets of draws of the `cwru-de` preset, searching the two gave
+    /// three-member ensembles 76.4-83.9 % on CWRU's protocol 2 and fixing them 83.9-84.7 % (`docs/results.md`,
+    /// "Fixed line tolerance and background"): the inner validation chose over the whole ranges (tolerance 1-5 %,
+    /// background 0.5-2 orders) at errors it could not tell apart, and a 5 % tolerance reads 2 x BPFI inside
+    /// 3 x BPFO's window (10.83 against 10.75 orders on a 6205), which made one model call outer race inner race.
+    pub fn for_simulated_faults() -> Self {
+        Self {
+            harmonics: None,
+            tolerance: Some([SIMULATED_FAULTS_LINE_TOLERANCE; 2]),
+            background_orders: Some([SIMULATED_FAULTS_BACKGROUND_ORDERS; 2]),
+        }
+    }
+
+    /// Harmonics 1-20, tolerance above 0 and below 0.5, background above 0 and at most 20 orders, low end first.
+    pub fn check(self) -> Result<LineRangesValid, TrainingError> {
+        let bad = |name: &str, reason: String| Err(TrainingError::BadDimension { name: name.into(), reason });
+        if let Some([low, high]) = self.harmonics {
+            if !(1 <= low && low <= high && high <= 20) {
+                return bad("harmonics", format!("[{low}, {high}] must satisfy 1 <= low <= high <= 20"));
+            }
+        }
+        if let Some([low, high]) = self.tolerance {
+            if !(low.is_finite() && high.is_finite() && 0.0 < low && low <= high && high < 0.5) {
+                return bad("tolerance", format!("[{low}, {high}] must satisfy 0 < low <= high < 0.5"));
+            }
+        }
+        if let Some([low, high]) = self.background_orders {
+            if !(low.is_finite() && high.is_finite() && 0.0 < low && low <= high && high <= 20.0) {
+                return bad("background_orders", format!("[{low}, {high}] must satisfy 0 < low <= high <= 20"));
+            }
+        }
+        Ok(LineRangesValid(self))
+    }
+}
+
 /// Inclusive bounds of the line encoder's searched parameters, with the bearing whose lines it reads.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct LineSearchBounds {
@@ -286,6 +346,15 @@ impl LineSearchBounds {
     /// 0.5-2 orders on each side (wide enough for a median, narrow enough to stay local).
     pub fn for_orders(orders: CharacteristicOrders) -> Self {
         Self { orders, harmonics: [2, 5], tolerance: [0.01, 0.05], background_orders: [0.5, 2.0], shaft_lines: true }
+    }
+
+    /// These bounds with the ranges a caller narrowed (each `None` keeps its own).
+    pub fn narrowed(mut self, ranges: &LineRangesValid) -> Self {
+        let r = &ranges.0;
+        self.harmonics = r.harmonics.unwrap_or(self.harmonics);
+        self.tolerance = r.tolerance.unwrap_or(self.tolerance);
+        self.background_orders = r.background_orders.unwrap_or(self.background_orders);
+        self
     }
 
     /// The highest order any encoder of these bounds reads, on the coarsest bin spacing it may see
@@ -848,6 +917,60 @@ mod tests {
         // The loader's bound on the bins covers the largest encoder of the bounds.
         let widest = LineParams::new(orders, 3, 0.015, 1.0).check().unwrap();
         assert!(widest.highest_order(0.02).unwrap() <= lines.highest_order(0.02), "{}", lines.highest_order(0.02));
+    }
+
+    #[test]
+    fn line_ranges_narrow_the_bounds_and_an_equal_pair_fixes_the_parameter() {
+        let orders = CharacteristicOrders { ftf: 0.4, bpfo: 3.05, bpfi: 3.30, bsf: 1.2, two_bsf: 2.4 };
+        let wide = LineSearchBounds::for_orders(orders);
+        assert_eq!(wide.narrowed(&LineRanges::default().check().unwrap()), wide);
+        let fixed = wide.narrowed(&LineRanges::for_simulated_faults().check().unwrap());
+        assert_eq!((fixed.harmonics, fixed.tolerance, fixed.background_orders), (wide.harmonics, [0.02; 2], [1.0; 2]));
+
+        // A fixed tolerance and background are what the search chooses, whatever the data.
+        let set = planted_set(5, 6);
+        let ranges = LineRanges { harmonics: Some([2, 2]), tolerance: Some([0.01; 2]), background_orders: None };
+        let lines = LineSearchBounds { harmonics: [1, 3], tolerance: [0.002, 0.015], ..wide }
+            .narrowed(&ranges.check().unwrap());
+        let params = SearchParams {
+            bounds: bounds(),
+            calls: 4,
+            initial_points: 2,
+            seed: 3,
+            tie_break_weight: 0.01,
+            needed_order: 9.0,
+        };
+        let result =
+            params.check(EncoderSearch::Lines(lines)).unwrap().run(&set, &mut |_| {}, &AtomicBool::new(false)).unwrap();
+        let EncoderParams::Lines(best) = result.best.encoder else { panic!("{:?}", result.best.encoder) };
+        assert_eq!((best.harmonics, best.tolerance), (2, 0.01), "{best:?}");
+    }
+
+    #[test]
+    fn line_ranges_out_of_order_or_outside_the_encoder_s_limits_are_refused_by_name() {
+        let refused = |r: LineRanges| match r.check() {
+            Err(TrainingError::BadDimension { name, reason }) => format!("{name}: {reason}"),
+            other => panic!("{r:?} gave {other:?}"),
+        };
+        let none = LineRanges::default();
+        for (ranges, name) in [
+            (LineRanges { harmonics: Some([3, 2]), ..none }, "harmonics"),
+            (LineRanges { harmonics: Some([0, 2]), ..none }, "harmonics"),
+            (LineRanges { harmonics: Some([1, 21]), ..none }, "harmonics"),
+            (LineRanges { tolerance: Some([0.0, 0.02]), ..none }, "tolerance"),
+            (LineRanges { tolerance: Some([0.03, 0.02]), ..none }, "tolerance"),
+            (LineRanges { tolerance: Some([0.01, 0.5]), ..none }, "tolerance"),
+            (LineRanges { tolerance: Some([f64::NAN, 0.02]), ..none }, "tolerance"),
+            (LineRanges { background_orders: Some([-1.0, 1.0]), ..none }, "background_orders"),
+            (LineRanges { background_orders: Some([1.0, f64::INFINITY]), ..none }, "background_orders"),
+            (LineRanges { background_orders: Some([1.0, 20.5]), ..none }, "background_orders"),
+        ] {
+            let message = refused(ranges);
+            assert!(message.starts_with(name), "{message}");
+        }
+        let edges =
+            LineRanges { harmonics: Some([1, 20]), tolerance: Some([0.49; 2]), background_orders: Some([20.0; 2]) };
+        assert!(edges.check().is_ok());
     }
 
     #[test]

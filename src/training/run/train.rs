@@ -17,8 +17,8 @@ use crate::formats::ReadLimits;
 use crate::model_file::{self, ModelFile, ModelFileError, ModelMetadata, TrainingRange, TrainingSummary};
 use crate::training::bayesopt::{BayesOptParams, BayesOptValidParams};
 use crate::training::search::{
-    CallRecord, CandidateParams, EncoderSearch, KernelKind, LineSearchBounds, SearchBounds, SearchError,
-    SearchValidParams, TieBreakWeight, TrainingSet,
+    CallRecord, CandidateParams, EncoderSearch, KernelKind, LineRanges, LineRangesValid, LineSearchBounds,
+    SearchBounds, SearchError, SearchValidParams, TieBreakWeight, TrainingSet,
 };
 use crate::training::TrainingError;
 
@@ -45,9 +45,9 @@ pub struct TrainOptions {
     pub target_sample_rate_hz: Option<f64>,
     /// The encoder searched: the thesis' bands or the bearing's lines.
     pub encoder: EncoderKind,
-    /// Bounds of the line encoder's search; `None` = [`LineSearchBounds::for_orders`] of the bearing.
-    pub line_bounds: Option<LineSearchBounds>,
-    /// False leaves FTF, 1x and 2x out of the line encoder whatever `line_bounds` say (models trained on simulated
+    /// Ranges of the line encoder's search narrowed from [`LineSearchBounds::for_orders`] of the bearing.
+    pub line_ranges: LineRanges,
+    /// False leaves FTF, 1x and 2x out of the line encoder whatever the bounds say (models trained on simulated
     /// faults: [`crate::features::LineParams::shaft_lines`]).
     pub shaft_lines: bool,
     /// The band demodulated before each window's envelope spectrum, stored in the model.
@@ -69,7 +69,7 @@ impl Default for TrainOptions {
             tie_break_weight: 0.01,
             target_sample_rate_hz: None,
             encoder: EncoderKind::Bands,
-            line_bounds: None,
+            line_ranges: LineRanges::default(),
             shaft_lines: true,
             demodulation: BandSelection::WholeBand,
         }
@@ -80,12 +80,15 @@ impl TrainOptions {
     /// The recipe for a set whose faults are simulated (that of the shipped model, `docs/results.md`): the line
     /// encoder without the shaft lines and a linear kernel, otherwise the defaults. A linear decision on log
     /// line-to-background ratios never turns a real fault stronger than any simulated one into another class, and
-    /// a simulated rig's shaft lines are not the machine's.
+    /// a simulated rig's shaft lines are not the machine's. The line tolerance and background are fixed
+    /// ([`LineRanges::for_simulated_faults`]): validation on simulated groups cannot tell their values apart, and
+    /// searching them only carried one draw's luck into the model.
     pub fn for_simulated_faults() -> Self {
         Self {
             encoder: EncoderKind::Lines,
             shaft_lines: false,
             kernels: Some(vec![KernelKind::Linear]),
+            line_ranges: LineRanges::for_simulated_faults(),
             ..Self::default()
         }
     }
@@ -93,7 +96,8 @@ impl TrainOptions {
 
 impl TrainOptions {
     /// Check every setting that does not depend on the data, once, before anything is read: the optimiser's calls,
-    /// the window length, the tie-break weight, the target rate and the kernel list. (The search bounds are checked
+    /// the window length, the tie-break weight, the target rate, the kernel list and the line encoder's ranges. (The
+    /// search bounds are checked
     /// where their space is built, once the bearing and the classes are known.)
     pub fn check(&self) -> Result<TrainValidOptions, RunError> {
         let optimiser = BayesOptParams {
@@ -125,7 +129,7 @@ impl TrainOptions {
             tie_break,
             target_sample_rate,
             encoder: self.encoder,
-            line_bounds: self.line_bounds,
+            line_ranges: self.line_ranges.check()?,
             shaft_lines: self.shaft_lines,
             demodulation: self.demodulation,
         })
@@ -146,7 +150,7 @@ pub struct TrainValidOptions {
     tie_break: TieBreakWeight,
     target_sample_rate: Option<SampleRate>,
     encoder: EncoderKind,
-    line_bounds: Option<LineSearchBounds>,
+    line_ranges: LineRangesValid,
     shaft_lines: bool,
     demodulation: BandSelection,
 }
@@ -318,7 +322,7 @@ fn search_bounds(opts: &TrainValidOptions, orders: CharacteristicOrders) -> (Sea
     let encoder_search = match opts.encoder {
         EncoderKind::Bands => EncoderSearch::Bands,
         EncoderKind::Lines => {
-            let mut lines = opts.line_bounds.unwrap_or(LineSearchBounds::for_orders(orders));
+            let mut lines = LineSearchBounds::for_orders(orders).narrowed(&opts.line_ranges);
             lines.shaft_lines &= opts.shaft_lines;
             EncoderSearch::Lines(lines)
         }
