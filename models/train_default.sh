@@ -30,6 +30,7 @@ done
 # shellcheck disable=SC2086
 "$SPALL" train $DATA --members 3 --baseline "$SET/baseline.csv" --out models/default.spall --calls 20 --seed 0 --window-s 1 \
   --threads 2 --geometry 6205-cwru-de --encoder lines --shaft-lines false --kernels linear \
+  --line-tolerance 0.02 --line-background-orders 1 \
   --rig "CWRU drive end 6205 (simulated faults, cwru-de preset drawn with seeds 1-3, one member each, mixed with the real healthy record's first half)" \
   > /tmp/spall-default-train.json
 "$SPALL" model inspect models/default.spall > models/default.json
