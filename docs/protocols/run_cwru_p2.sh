@@ -53,7 +53,10 @@ v2-lines-w0.5-ns-s2|cwru-de-v2|0.5|--encoder lines --shaft-lines false --seed 2
 v2-lines-w0.5-lin-s1|cwru-de-v2|0.5|--encoder lines --kernels linear --seed 1
 v2-lines-w0.5-lin-s2|cwru-de-v2|0.5|--encoder lines --kernels linear --seed 2
 v2-lines-w1-s1|cwru-de-v2|1|--encoder lines --seed 1
-v2-lines-w1-s2|cwru-de-v2|1|--encoder lines --seed 2"
+v2-lines-w1-s2|cwru-de-v2|1|--encoder lines --seed 2
+v2-lines-w1-lin-ns-fix|cwru-de-v2|1|--encoder lines --shaft-lines false --kernels linear --line-tolerance 0.02 --line-background-orders 1
+v2-lines-w1-lin-ns-fix-s1|cwru-de-v2|1|--encoder lines --shaft-lines false --kernels linear --line-tolerance 0.02 --line-background-orders 1 --seed 1
+v2-lines-w1-lin-ns-fix-s2|cwru-de-v2|1|--encoder lines --shaft-lines false --kernels linear --line-tolerance 0.02 --line-background-orders 1 --seed 2"
 echo "$CONFIGS" | grep -E "^($ONLY)[|]" | while IFS='|' read -r NAME SET W EXTRA; do
   START=$(date +%s.%N)
   # shellcheck disable=SC2086

@@ -7,6 +7,8 @@
 #   ensemble   three members, member i trained on size K's real records plus draw 10k+i (i = 1..3), seed 0.
 # The draws are those of run_ensemble.sh (same seeds), so one OUT_DIR can serve both. Run from docs/protocols/ after
 # `cargo build --release`; the table comes from summarise_p3_seeds.py.
+# The line tolerance and background are fixed as in the shipped recipe unless LINE_RANGES is set in the environment
+# (LINE_RANGES="" searches them).
 # Usage: sh run_cwru_p3_seeds.sh [OUT_DIR [SEEDS]]   (default /tmp/spall-p3s, "0 1 2 3 4")
 set -e
 OUT=${1:-/tmp/spall-p3s}
@@ -17,7 +19,7 @@ case $CWRU in /*) ;; *) CWRU=../../$CWRU ;; esac
 mkdir -p "$OUT"
 python3 make_cwru_p23.py "$OUT/manifests"
 M=$OUT/manifests
-RECIPE="--calls 20 --window-s 1 --threads 2 --geometry 6205-cwru-de --encoder lines --shaft-lines false --kernels linear"
+RECIPE="--calls 20 --window-s 1 --threads 2 --geometry 6205-cwru-de --encoder lines --shaft-lines false --kernels linear ${LINE_RANGES---line-tolerance 0.02 --line-background-orders 1}"
 run() { # NAME SEED DATA...: train, then evaluate on the size's test set
   NAME=$1; SEED=$2; shift 2
   [ -f "$OUT/$NAME-eval.json" ] && return 0

@@ -5,11 +5,15 @@
 # linear SVM, 1 s windows, 20 calls, train seed 0), then evaluated on cwru-p2-test.csv (written for
 # $SPALL_CWRU_DIR into OUT_DIR/manifests). M = 1 is the single-model recipe on one draw. Wall time of each `spall
 # train` goes to OUT_DIR/time-kK-mM (seconds, /usr/bin/time). Run from docs/protocols/ after `cargo build --release`.
-# Usage: sh run_ensemble.sh [OUT_DIR [MEMBER_COUNTS [SEEDS]]]   (default /tmp/spall-ens, "1 3 5", "0 1 2 3 4")
+# LINE_RANGES are the recipe's line tolerance and background: fixed (the default, the shipped recipe) or "" to
+# search them (docs/results.md, "Fixed line tolerance and background").
+# Usage: sh run_ensemble.sh [OUT_DIR [MEMBER_COUNTS [SEEDS [LINE_RANGES]]]]
+#   (default /tmp/spall-ens, "1 3 5", "0 1 2 3 4", "--line-tolerance 0.02 --line-background-orders 1")
 set -e
 OUT=${1:-/tmp/spall-ens}
 COUNTS=${2:-1 3 5}
 SEEDS=${3:-0 1 2 3 4}
+LINE_RANGES=${4---line-tolerance 0.02 --line-background-orders 1}
 SPALL=${SPALL:-../../target/release/spall}
 CWRU=${SPALL_CWRU_DIR:-../shared/data/cwru}
 case $CWRU in /*) ;; *) CWRU=../../$CWRU ;; esac
@@ -28,7 +32,7 @@ for k in $SEEDS; do
     # shellcheck disable=SC2086
     /usr/bin/time -f "%e" -o "$OUT/time-k$k-m$m" "$SPALL" train $DATA --members "$m" --out "$OUT/m-k$k-m$m.spall" \
       --calls 20 --seed 0 --window-s 1 --threads 2 --geometry 6205-cwru-de --encoder lines --shaft-lines false \
-      --kernels linear > "$OUT/train-k$k-m$m.json" 2> /dev/null
+      --kernels linear $LINE_RANGES > "$OUT/train-k$k-m$m.json" 2> /dev/null
     "$SPALL" evaluate --model "$OUT/m-k$k-m$m.spall" --data "$OUT/manifests/cwru-p2-test.csv" \
       --json "$OUT/eval-k$k-m$m.json" > "$OUT/eval-k$k-m$m.txt"
   done
