@@ -298,20 +298,15 @@ fn cli_trains_a_linear_line_model_without_shaft_lines() {
         (Some("linear"), Some(false))
     );
 
-    let out = spall(&[
-        "train",
-        "--data",
-        &train,
-        "--out",
-        &model_path,
-        "--geometry",
-        "6205-cwru-de",
-        "--shaft-lines",
-        "false",
-    ]);
-    assert!(!out.status.success());
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert!(err.contains("--shaft-lines") && err.contains("--encoder lines"), "{err}");
+    // Flags of the line encoder without `--encoder lines` are refused by name.
+    let without_lines_encoder = |flag: &str, value: &str| {
+        let out = spall(&["train", "--data", &train, "--out", &model_path, "--geometry", "6205-cwru-de", flag, value]);
+        assert!(!out.status.success(), "{flag}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains(flag) && err.contains("--encoder lines"), "{err}");
+    };
+    without_lines_encoder("--shaft-lines", "false");
+    without_lines_encoder("--line-tolerance", "0.02");
 
     let out = args(&["--kernels", "linear,cubic"]);
     assert!(!out.status.success());
@@ -345,20 +340,6 @@ fn cli_trains_a_linear_line_model_without_shaft_lines() {
         let err = String::from_utf8_lossy(&out.stderr);
         assert!(err.contains(expected), "{flags:?}: {err}");
     }
-    let out = spall(&[
-        "train",
-        "--data",
-        &train,
-        "--out",
-        &model_path,
-        "--geometry",
-        "6205-cwru-de",
-        "--line-tolerance",
-        "0.02",
-    ]);
-    assert!(!out.status.success());
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert!(err.contains("--line-tolerance") && err.contains("--encoder lines"), "{err}");
 }
 
 #[test]
