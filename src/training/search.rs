@@ -284,9 +284,10 @@ pub struct LineRanges {
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct LineRangesValid(LineRanges);
 
-/// The line tolerance of models trained on simulated faults, a fraction of a line's order: rolling elements slip
-/// 1-2 % against their kinematic orders, and the speed a record states or the estimator gives is within 0.5 %.
-pub const SIMULATED_FAULTS_LINE_TOLERANCE: f64 = 0.02;
+/// The line tolerance of models trained on simulated faults, a fraction of a line's order: the bearing's slip
+/// ([`crate::features::BEARING_SLIP`], 1-2 %), the most a line wanders from its kinematic order; the speed a record
+/// states or the estimator gives is within 0.5 %.
+pub const SIMULATED_FAULTS_LINE_TOLERANCE: f64 = crate::features::BEARING_SLIP;
 
 /// The background of models trained on simulated faults, orders on each side of a line: the middle of the searched
 /// 0.5-2, one shaft order, wide enough for a median of 30 bins of a 1 s window at 1800 rpm.
