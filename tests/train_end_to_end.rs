@@ -171,6 +171,51 @@ fn start_and_end_columns_select_the_windows_of_that_stretch() {
 }
 
 #[test]
+fn a_recording_s_spikes_are_bridged_before_its_windows_and_a_dropout_is_refused_by_line() {
+    let dir = tempfile::tempdir().unwrap();
+    let clean = signal(FaultLabel::OuterRace, 1200.0, 3.0, 4);
+    let mut spiked = clean.clone();
+    for (i, &at) in [5_000usize, 17_000, 29_000].iter().enumerate() {
+        spiked[at] = if i % 2 == 0 { 1e20 } else { -1e3 };
+    }
+    let mut dropped = clean.clone();
+    dropped[20_000..20_600].fill(0.0);
+    for (name, x) in [("clean", &clean), ("spiked", &spiked), ("dropped", &dropped)] {
+        write_npy(&dir.path().join(format!("{name}.npy")), x, NpyDtype::F64).unwrap();
+    }
+    let load_as = |files: &[&str], source: &str| {
+        let manifest = dir.path().join("m.csv");
+        let mut csv = String::from("file,label,group,rpm,sample_rate_hz,channel,start_s,end_s,source\n");
+        for file in files {
+            csv.push_str(&format!("{file}.npy,outer_race,g,1200,12000,,0.5,,{source}\n"));
+        }
+        std::fs::write(&manifest, csv).unwrap();
+        load_windows(&[manifest], &LoadOptions::default(), &AtomicBool::new(false))
+    };
+    let load = |files: &[&str]| load_as(files, "");
+    let largest_change = |a: &spall::training::run::LoadedSet, b: &spall::training::run::LoadedSet| {
+        assert_eq!(a.len(), b.len());
+        let pairs = a.spectra.iter().zip(&b.spectra);
+        pairs.flat_map(|(c, s)| c.normalised.iter().zip(&s.normalised).map(|(x, y)| (x - y).abs())).fold(0.0, f64::max)
+    };
+    // A bridged sample moves a window's normalised spectrum a little; an unbridged 1e20 flattens it.
+    let clean_set = load(&["clean"]).unwrap();
+    let change = largest_change(&clean_set, &load(&["spiked"]).unwrap());
+    assert!(change < 0.05, "largest change {change}");
+    // A row `spall dataset` made is read as written: its faults are simulated, its healthy part already cleaned.
+    let change = largest_change(&clean_set, &load_as(&["spiked"], "simulated").unwrap());
+    assert!(change > 0.5, "largest change {change}");
+
+    let err = load(&["clean", "dropped"]).unwrap_err();
+    let text = err.to_string();
+    assert!(matches!(err, RunError::Dropout { line: 3, dropouts: 1, .. }), "{text}");
+    // 600 zeros from sample 20,000 of the record: 1.6667 s in (the row starts at 0.5 s, which the error counts from
+    // the record's start), 0.05 s long.
+    assert!(text.contains("dropped.npy") && text.contains("1.6667 s") && text.contains("0.0500 s"), "{text}");
+    assert!(text.contains("start_s and end_s"), "{text}");
+}
+
+#[test]
 fn manifest_and_bearing_errors_name_the_line() {
     let dir = tempfile::tempdir().unwrap();
     let train = write_set(dir.path(), "train", &CLASSES, 2, 1, false);

@@ -11,7 +11,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 
 use super::error::RunError;
 use super::load::bring_to_rate;
-use super::rows::read_row;
+use super::rows::{made_by_dataset, read_row};
 use crate::baseline::{BaselineScore, BaselineValidParams, HealthyBaseline, HealthyRecording};
 use crate::domain::{FaultLabel, SampleRate};
 use crate::formats::manifest::{Manifest, ManifestEntry};
@@ -77,9 +77,7 @@ fn takes(manifest: &Manifest, entry: &ManifestEntry, rows: BaselineRows) -> Resu
             label: entry.label,
         }),
         BaselineRows::Every => Ok(true),
-        BaselineRows::AsRecorded => {
-            Ok(entry.label == FaultLabel::Healthy && entry.metadata_value("source").is_none_or(|s| s.trim().is_empty()))
-        }
+        BaselineRows::AsRecorded => Ok(entry.label == FaultLabel::Healthy && !made_by_dataset(entry)),
     }
 }
 

@@ -33,6 +33,20 @@ pub enum RunError {
         #[source]
         source: TrainingError,
     },
+    #[error("{manifest}: line {line}: {file}: scanning for acquisition glitches: {source}")]
+    Glitches {
+        manifest: String,
+        line: u64,
+        file: String,
+        #[source]
+        source: DspError,
+    },
+    #[error(
+        "{manifest}: line {line}: {file}: the part used has {dropouts} dropout(s) (runs of one repeated value: a lost \
+         connection or a stuck converter), the first {first_len_s:.4} s long at {first_start_s:.4} s into the \
+         record: leave them out with start_s and end_s"
+    )]
+    Dropout { manifest: String, line: u64, file: String, dropouts: usize, first_start_s: f64, first_len_s: f64 },
     #[error("{manifest}: line {line}: {file}: window at {start_s} s: {source}")]
     Spectrum {
         manifest: String,

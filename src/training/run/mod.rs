@@ -8,6 +8,9 @@
 //!   or end) restrict the part of the record used. This is how "the first half of the CWRU healthy record" is
 //!   written: two rows of one file, `end_s = 2.54` labelled for training and `start_s = 2.54` in the test manifest;
 //!   rows of one file with different `group` values split it in time between groups;
+//! - a recording as recorded (a row not made by `spall dataset`) has its part's isolated spikes bridged, and a part
+//!   with a dropout is refused ([`crate::dsp::find_glitches`], as a diagnosis bridges them and `spall dataset` and
+//!   `spall commission` clean their healthy recordings);
 //! - a record sampled faster than the set's target rate (see [`LoadOptions::target_sample_rate_hz`]), by any
 //!   ratio, is brought to it by [`crate::dsp::resample()`] (band-limited: its DFT truncated below the target Nyquist), so
 //!   every window's whole-band envelope covers the same frequencies (the CWRU healthy record is 48 kHz, its faults
@@ -24,8 +27,8 @@
 //!
 //! Training ([`train_from_manifests`]): the search of [`super::search`] over [`SearchBounds::for_bearing`] (or the
 //! caller's bounds) with the thesis' band encoder or the line encoder ([`TrainOptions::encoder`]; the lines'
-//! bounds are [`LineSearchBounds::for_orders`] of the bearing, and the windows keep the bins up to the highest line
-//! they can read), with `needed_order` = the highest line of the classes trained plus its first sideband:
+//! bounds are [`LineSearchBounds::for_orders`] of the bearing narrowed by [`TrainOptions::line_ranges`], and the
+//! windows keep the bins up to the highest line they can read), with `needed_order` = the highest line of the classes trained plus its first sideband:
 //! BPFO for outer race, BPFI + 1 (the shaft-order sideband an inner race fault carries) for inner race,
 //! 2 x BSF + FTF (the cage sideband) for ball. The model's manifest hash is the SHA-256 of the manifests'
 //! [`Manifest::content_hash`]es in the order given.

@@ -1,11 +1,12 @@
 //! The rows of a manifest as the loader reads them: a row's recording and the stretch of it its `start_s`/`end_s`
-//! select, and the bearing rows state.
+//! select, its glitches bridged, and the bearing rows state.
 
 use std::ops::Range;
 
 use super::error::RunError;
 use crate::bearing::BearingGeometry;
 use crate::domain::{SampleRate, ShaftSpeed};
+use crate::dsp::{find_glitches, GlitchValidParams};
 use crate::formats::manifest::{Manifest, ManifestEntry};
 use crate::formats::ReadLimits;
 
@@ -84,7 +85,8 @@ pub(super) struct Row<'a> {
     pub(super) offset_s: f64,
 }
 
-/// Read a row's recording and keep the part its `start_s`/`end_s` select.
+/// Read a row's recording and keep the part its `start_s`/`end_s` select; a recording as recorded (not made by
+/// `spall dataset`) has its glitches bridged or is refused ([`without_glitches`]).
 pub(super) fn read_row<'a>(
     manifest: &'a Manifest,
     entry: &'a ManifestEntry,
@@ -100,7 +102,45 @@ pub(super) fn read_row<'a>(
     samples.truncate(range.end);
     samples.drain(..range.start);
     let offset_s = range.start as f64 / rate.hz();
+    let samples =
+        if made_by_dataset(entry) { samples } else { without_glitches(manifest, entry, samples, rate, offset_s)? };
     Ok(Row { manifest, entry, samples, rate, speed, offset_s })
+}
+
+/// Whether `spall dataset` wrote the row (its `source` column, `simulated` or `real_healthy`, is filled): its
+/// healthy part was cleaned when the set was made, and its faults are the simulator's, not an acquisition's (a
+/// simulated impact can be as sharp as a spike: 6 of the 384 records of a `cwru-de` draw hold a sample the glitch
+/// scan takes for one).
+pub(super) fn made_by_dataset(entry: &ManifestEntry) -> bool {
+    entry.metadata_value("source").is_some_and(|s| !s.trim().is_empty())
+}
+
+/// The part's samples with their isolated spikes bridged, as a diagnosis bridges them
+/// ([`crate::dsp::find_glitches`]), so that no model, evaluation or baseline is built from an acquisition's
+/// glitches (as `spall dataset` and `spall commission` clean their healthy recordings); a part with a dropout is
+/// refused: a run of one repeated value is no vibration, and its windows are not checked one by one.
+fn without_glitches(
+    manifest: &Manifest,
+    entry: &ManifestEntry,
+    samples: Vec<f64>,
+    rate: SampleRate,
+    offset_s: f64,
+) -> Result<Vec<f64>, RunError> {
+    let (manifest_name, file) = (manifest.path.display().to_string(), entry.file.clone());
+    let report = find_glitches(&samples, rate, &GlitchValidParams::default()).map_err(|source| RunError::Glitches {
+        manifest: manifest_name.clone(),
+        line: entry.line,
+        file: file.clone(),
+        source,
+    })?;
+    report.into_cleaned_without_dropouts().map_err(|found| RunError::Dropout {
+        manifest: manifest_name,
+        line: entry.line,
+        file,
+        dropouts: found.count,
+        first_start_s: offset_s + found.first_start_s(rate),
+        first_len_s: found.first_len_s(rate),
+    })
 }
 
 /// The bearing the manifests state, checking that they agree.
