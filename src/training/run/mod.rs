@@ -28,10 +28,10 @@
 //! Training ([`train_from_manifests`]): the search of [`super::search`] over [`SearchBounds::for_bearing`] (or the
 //! caller's bounds) with the thesis' band encoder or the line encoder ([`TrainOptions::encoder`]; the lines'
 //! bounds are [`LineSearchBounds::for_orders`] of the bearing narrowed by [`TrainOptions::line_ranges`], and the
-//! windows keep the bins up to the highest line they can read), with `needed_order` = the highest line of the classes trained plus its first sideband:
-//! BPFO for outer race, BPFI + 1 (the shaft-order sideband an inner race fault carries) for inner race,
-//! 2 x BSF + FTF (the cage sideband) for ball. The model's manifest hash is the SHA-256 of the manifests'
-//! [`Manifest::content_hash`]es in the order given.
+//! windows keep the bins up to the highest line they can read), with `needed_order` = the highest line of the
+//! classes trained plus its first sideband: BPFO for outer race, BPFI + 1 (the shaft-order sideband an inner race
+//! fault carries) for inner race, 2 x BSF + FTF (the cage sideband) for ball. The model's manifest hash is the
+//! SHA-256 of the manifests' [`Manifest::content_hash`]es in the order given.
 //!
 //! Evaluation ([`evaluate_manifests`]): the model's pipeline on every window of the manifests, scored with
 //! [`super::evaluate`] per window, per group, per shaft speed (rounded to 1 rpm) and per record by majority vote.

@@ -96,9 +96,8 @@ impl TrainOptions {
 
 impl TrainOptions {
     /// Check every setting that does not depend on the data, once, before anything is read: the optimiser's calls,
-    /// the window length, the tie-break weight, the target rate, the kernel list and the line encoder's ranges. (The
-    /// search bounds are checked
-    /// where their space is built, once the bearing and the classes are known.)
+    /// the window length, the tie-break weight, the target rate, the kernel list and the line encoder's ranges.
+    /// (The search bounds are checked where their space is built, once the bearing and the classes are known.)
     pub fn check(&self) -> Result<TrainValidOptions, RunError> {
         let optimiser = BayesOptParams {
             n_calls: self.calls,
