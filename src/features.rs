@@ -262,6 +262,10 @@ const LINE_EPS: f64 = 1e-6;
 
 impl LineParams {
     pub const MAX_HARMONICS: usize = 20;
+    /// The widest tolerance, a fraction of a line's order.
+    pub const MAX_TOLERANCE: f64 = 0.2;
+    /// The widest background, orders on each side of a line.
+    pub const MAX_BACKGROUND_ORDERS: f64 = 10.0;
 
     pub fn new(orders: CharacteristicOrders, harmonics: usize, tolerance: f64, background_orders: f64) -> Self {
         Self { orders, harmonics, tolerance, background_orders, shaft_lines: true }
@@ -289,14 +293,15 @@ impl LineParams {
                 value: self.harmonics as f64,
             });
         }
-        if !(self.tolerance.is_finite() && self.tolerance > 0.0 && self.tolerance <= 0.2) {
+        if !(self.tolerance.is_finite() && self.tolerance > 0.0 && self.tolerance <= Self::MAX_TOLERANCE) {
             return Err(FeatureError::InvalidParam {
                 field: "tolerance",
                 expected: "a fraction in (0, 0.2]",
                 value: self.tolerance,
             });
         }
-        if !(self.background_orders.is_finite() && self.background_orders > 0.0 && self.background_orders <= 10.0) {
+        let background = self.background_orders;
+        if !(background.is_finite() && background > 0.0 && background <= Self::MAX_BACKGROUND_ORDERS) {
             return Err(FeatureError::InvalidParam {
                 field: "background_orders",
                 expected: "a width in (0, 10] orders",

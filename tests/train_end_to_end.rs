@@ -377,6 +377,7 @@ fn cli_trains_a_linear_line_model_without_shaft_lines() {
     for (flags, expected) in [
         (&["--line-tolerance", "2%"][..], "--line-tolerance: '2%' is not a number"),
         (&["--line-tolerance", "0.03:0.02"][..], "tolerance"),
+        (&["--line-tolerance", "0.3"][..], "<= 0.2"),
         (&["--line-harmonics", "0:2"][..], "harmonics"),
         (&["--line-background-orders", "1:x"][..], "--line-background-orders: 'x' is not a number"),
     ] {

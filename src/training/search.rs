@@ -308,22 +308,26 @@ impl LineRanges {
         }
     }
 
-    /// Harmonics 1-20, tolerance above 0 and below 0.5, background above 0 and at most 20 orders, low end first.
+    /// Each range low end first and inside what the line encoder accepts ([`LineParams::check`]: harmonics
+    /// 1-[`LineParams::MAX_HARMONICS`], tolerance in (0, [`LineParams::MAX_TOLERANCE`]], background in
+    /// (0, [`LineParams::MAX_BACKGROUND_ORDERS`]]), so that a range no encoder could take is refused before the
+    /// search rather than by every one of its points.
     pub fn check(self) -> Result<LineRangesValid, TrainingError> {
         let bad = |name: &str, reason: String| Err(TrainingError::BadDimension { name: name.into(), reason });
         if let Some([low, high]) = self.harmonics {
-            if !(1 <= low && low <= high && high <= 20) {
-                return bad("harmonics", format!("[{low}, {high}] must satisfy 1 <= low <= high <= 20"));
+            if !(1 <= low && low <= high && high <= LineParams::MAX_HARMONICS) {
+                let most = LineParams::MAX_HARMONICS;
+                return bad("harmonics", format!("[{low}, {high}] must satisfy 1 <= low <= high <= {most}"));
             }
         }
-        if let Some([low, high]) = self.tolerance {
-            if !(low.is_finite() && high.is_finite() && 0.0 < low && low <= high && high < 0.5) {
-                return bad("tolerance", format!("[{low}, {high}] must satisfy 0 < low <= high < 0.5"));
-            }
-        }
-        if let Some([low, high]) = self.background_orders {
-            if !(low.is_finite() && high.is_finite() && 0.0 < low && low <= high && high <= 20.0) {
-                return bad("background_orders", format!("[{low}, {high}] must satisfy 0 < low <= high <= 20"));
+        for (name, range, most) in [
+            ("tolerance", self.tolerance, LineParams::MAX_TOLERANCE),
+            ("background_orders", self.background_orders, LineParams::MAX_BACKGROUND_ORDERS),
+        ] {
+            if let Some([low, high]) = range {
+                if !(low.is_finite() && high.is_finite() && 0.0 < low && low <= high && high <= most) {
+                    return bad(name, format!("[{low}, {high}] must satisfy 0 < low <= high <= {most}"));
+                }
             }
         }
         Ok(LineRangesValid(self))
@@ -960,18 +964,21 @@ mod tests {
             (LineRanges { harmonics: Some([1, 21]), ..none }, "harmonics"),
             (LineRanges { tolerance: Some([0.0, 0.02]), ..none }, "tolerance"),
             (LineRanges { tolerance: Some([0.03, 0.02]), ..none }, "tolerance"),
-            (LineRanges { tolerance: Some([0.01, 0.5]), ..none }, "tolerance"),
+            (LineRanges { tolerance: Some([0.01, 0.3]), ..none }, "tolerance"),
             (LineRanges { tolerance: Some([f64::NAN, 0.02]), ..none }, "tolerance"),
             (LineRanges { background_orders: Some([-1.0, 1.0]), ..none }, "background_orders"),
             (LineRanges { background_orders: Some([1.0, f64::INFINITY]), ..none }, "background_orders"),
-            (LineRanges { background_orders: Some([1.0, 20.5]), ..none }, "background_orders"),
+            (LineRanges { background_orders: Some([1.0, 10.5]), ..none }, "background_orders"),
         ] {
             let message = refused(ranges);
             assert!(message.starts_with(name), "{message}");
         }
+        // The encoder's own limits are accepted, and so is every encoder a range inside them holds.
         let edges =
-            LineRanges { harmonics: Some([1, 20]), tolerance: Some([0.49; 2]), background_orders: Some([20.0; 2]) };
+            LineRanges { harmonics: Some([1, 20]), tolerance: Some([0.2; 2]), background_orders: Some([10.0; 2]) };
         assert!(edges.check().is_ok());
+        let orders = CharacteristicOrders { ftf: 0.4, bpfo: 3.05, bpfi: 3.30, bsf: 1.2, two_bsf: 2.4 };
+        assert!(LineParams::new(orders, 20, 0.2, 10.0).check().is_ok());
     }
 
     #[test]
